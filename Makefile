@@ -1,0 +1,58 @@
+# Thin wrapper over the package's own entry points; the logic lives in Python (golden/, sim/, tb/).
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+
+SIM       ?= verilator
+LINES     ?=
+MODE      ?= paper
+SEED      ?= 0
+CLOCK_MHZ ?= 100
+OUT       ?=
+LEFT      ?=
+RIGHT     ?=
+WAVES     ?=
+JOBS      ?= 2
+
+.PHONY: install test test-all lint evaluate demo sim sim-icarus verilog ise synth clean
+
+install: $(STAMP)
+
+$(STAMP): pyproject.toml scripts/install.sh
+	@scripts/install.sh "$(PYTHON)" "$(VENV)"
+	@touch $(STAMP)
+
+# The default suite: golden model, RTL blocks on Verilator and Icarus, lint, short co-simulations.
+test: $(STAMP)
+	$(BIN)/pytest -n $(JOBS) -m "not slow"
+
+# Everything, including the long runs (full frames on Icarus, soaks).
+test-all: $(STAMP)
+	$(BIN)/pytest -n $(JOBS)
+
+lint: $(STAMP)
+	$(BIN)/ruff check golden rtl sim tb tests scripts
+
+demo: $(STAMP)
+	$(BIN)/seeing-eye match --demo --mode segment --out build/demo
+
+evaluate: $(STAMP)
+	$(BIN)/python scripts/evaluate.py --out docs
+
+sim: $(STAMP)
+	$(BIN)/seeing-eye sim --simulator $(SIM) --mode $(MODE) --seed $(SEED) --clock-mhz $(CLOCK_MHZ) \
+	  $(if $(LEFT),--left $(LEFT)) $(if $(RIGHT),--right $(RIGHT)) $(if $(LINES),--lines $(LINES)) \
+	  $(if $(OUT),--out $(OUT)) $(if $(WAVES),--waves)
+
+verilog: $(STAMP)
+	$(BIN)/seeing-eye verilog --out build/verilog
+
+ise: $(STAMP)
+	$(BIN)/seeing-eye ise --out build/ise
+
+synth: $(STAMP)
+	$(BIN)/seeing-eye synth --out build/synth
+
+clean:
+	rm -rf build .pytest_cache

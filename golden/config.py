@@ -1,0 +1,262 @@
+"""The one configuration object of the project.
+
+Every parameter of the matcher lives here: the RTL, the golden model, the testbenches and the command
+line all read a :class:`Config`. The defaults are the paper's configuration (``mode="paper"``,
+Lee, Anderson and Archibald, EURASIP JASP 2008, sections 2-3). Other configurations are made with
+:func:`preset` or :func:`dataclasses.replace`, never by forking code.
+
+Derived quantities (bit widths, table contents, thresholds) are properties computed once from the
+fields, so that a width is stated in exactly one place.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+__all__ = ["Config", "ConfigError", "MODES", "preset"]
+
+
+class ConfigError(ValueError):
+    """A configuration parameter is out of range or inconsistent with another one."""
+
+
+#: Mutation step table of the segment GA, indexed by the top five bits of an Rnd256 draw (32 entries,
+#: symmetric, no zero step).
+#: Mostly +-1..3 pixel steps with a thin tail up to +-16: a gene near its optimum is refined by
+#: small steps, while the tail lets it leave a wrong basin within a few generations.
+SEGMENT_STEPS = (
+    -16, -11, -8, -6, -5, -4, -3, -3, -2, -2, -2, -1, -1, -1, -1, -1,
+    1, 1, 1, 1, 1, 2, 2, 2, 3, 3, 4, 5, 6, 8, 11, 16,
+)
+
+
+@dataclass(frozen=True)
+class Config:
+    """All parameters of the spline-GA stereo matcher.
+
+    Geometry
+        ``width`` x ``height`` pixels of ``pixel_bits`` each; control points every ``spacing``
+        pixels (paper: m = 20, equation 5), so ``width // spacing`` genes per citizen (32).
+
+    Genetic algorithm (section 3.1, figure 3)
+        ``population`` citizens (10), at most ``generations`` generations (100), crossover and
+        mutation probabilities in percent compared with Rnd100 (50/50). Genes are ``gene_bits``
+        signed integers (8) holding a disparity in whole pixels.
+
+    Disparity limit (constraint 9 of section 2.3)
+        ``disp_min`` .. ``disp_max`` pixels, inclusive. The paper does not give the value. We use
+        0..63: a canonical (rectified, parallel) rig sees only non-negative disparities, and 63
+        pixels is the disparity of an object 0.48 m away for the glasses' camera model (focal
+        length 500 px, baseline 6 cm; :mod:`golden.obstacles`), closer than which a warning would
+        come too late to matter. 64 levels also make the create-gene table a plain 2-bit shift.
+
+    Cost, equation (7)
+        ``w1`` x (sum of squared intensity differences; ``match="sad"`` uses absolute differences)
+        + ``w2`` x ordering violations + ``w3`` x uniqueness violations. The paper gives no
+        weights. w2 = w3 = 256 charge a violation like an intensity error of 16 grey levels, the
+        size of a clear mismatch on the 5-pixel-smoothed line; at that weight the exact optimum of
+        the cost (dynamic programming over the same spline) has the lowest bad-2 error of the
+        weights tried (64, 256, 1024); see ``docs/evaluation.md``.
+
+    Stopping and selection (section 3.1)
+        The paper stops when a citizen's cost falls below "a predetermined threshold" and keeps a
+        citizen as *good* when it passes "a specified value"; both values are left open. We state
+        them per pixel and scale by the line width: ``stop_cost_per_pixel`` = 16 (an RMS error of
+        4 grey levels, the noise of two cameras after 5-pixel smoothing: a line this good cannot
+        be improved by search) and ``good_cost_per_pixel`` = 256 (RMS error 16: the citizen
+        matches most of the line). ``good_rule="threshold"`` is the paper's rule, ``"mean"``
+        keeps the citizens whose cost is at most the population mean (10 x cost <= sum of costs).
+
+    Hardware
+        ``fitness_depth`` = 11 pipeline cycles (section 3.3), ``lanes`` pixels evaluated per
+        fitness cycle (default one segment, 20), ``fifo_depth`` random bytes (at least 8000,
+        "approximately 8000" in section 3.3; 8192 is the power of two that holds it).
+
+    Improved GA (``algorithm="segment"``, issue 3)
+        ``init_sweep`` evaluates a constant citizen per disparity level (every ``sweep_step``-th)
+        and starts from the per-control-point winner (a block match built from the fitness
+        module's per-segment costs); ``seed_prev_line`` starts a line from the best citizen of the
+        line ``seed_lag`` lines earlier in the processing order (default 1: the previous line), so
+        up to ``seed_lag`` engines can work on consecutive lines at once, and one engine needs to
+        keep only the last ``seed_lag`` results; ``steps`` is the mutation step table, indexed by
+        the top five bits of an Rnd256 draw; ``stall_generations`` > 0 stops a line after that many
+        generations without any change of the elite citizen.
+    """
+
+    mode: str = "paper"
+    algorithm: str = "paper"
+    width: int = 640
+    height: int = 480
+    pixel_bits: int = 8
+    spacing: int = 20
+    population: int = 10
+    generations: int = 100
+    p_crossover: int = 50
+    p_mutation: int = 50
+    gene_bits: int = 8
+    disp_min: int = 0
+    disp_max: int = 63
+    w1: int = 1
+    w2: int = 256
+    w3: int = 256
+    match: str = "ssd"
+    stop_cost_per_pixel: int = 16
+    good_cost_per_pixel: int = 256
+    good_rule: str = "threshold"
+    fitness_depth: int = 11
+    lanes: int = 20
+    fifo_depth: int = 8192
+    fifo_almost_empty: int = 64
+    # segment GA
+    init_sweep: bool = False
+    sweep_step: int = 1
+    seed_prev_line: bool = False
+    seed_lag: int = 1
+    steps: tuple = field(default=SEGMENT_STEPS)
+    stall_generations: int = 0
+
+    def __post_init__(self):
+        def check(ok, msg):
+            if not ok:
+                raise ConfigError(msg)
+
+        for name in ("width", "height", "pixel_bits", "spacing", "population", "generations",
+                     "gene_bits", "fitness_depth", "lanes", "fifo_depth", "sweep_step", "seed_lag"):
+            v = getattr(self, name)
+            check(isinstance(v, int) and not isinstance(v, bool) and v > 0,
+                  f"{name} must be a positive integer, not {v!r}")
+        check(self.algorithm in ("paper", "segment"),
+              f"algorithm must be 'paper' or 'segment', not {self.algorithm!r}")
+        check(self.match in ("ssd", "sad"), f"match must be 'ssd' or 'sad', not {self.match!r}")
+        check(self.good_rule in ("threshold", "mean"),
+              f"good_rule must be 'threshold' or 'mean', not {self.good_rule!r}")
+        check(self.width % self.spacing == 0,
+              f"width {self.width} must be a multiple of the control-point spacing {self.spacing}")
+        check(self.n_genes >= 2, f"need at least 2 control points, width/spacing = {self.n_genes}")
+        check(self.spacing % self.lanes == 0 or self.lanes % self.spacing == 0,
+              f"lanes {self.lanes} must divide or be a multiple of the spacing {self.spacing}")
+        check(self.width % self.lanes == 0, f"lanes {self.lanes} must divide the width {self.width}")
+        check(self.pixel_bits <= 16, f"pixel_bits must be at most 16, not {self.pixel_bits}")
+        check(2 <= self.population <= 256, f"population must be 2..256, not {self.population}")
+        lo, hi = -(1 << (self.gene_bits - 1)), (1 << (self.gene_bits - 1)) - 1
+        check(lo <= self.disp_min <= self.disp_max <= hi,
+              f"disparity limit {self.disp_min}..{self.disp_max} must lie in the signed "
+              f"{self.gene_bits}-bit gene range {lo}..{hi}")
+        check(self.disp_levels <= 256, f"at most 256 disparity levels, not {self.disp_levels}")
+        check(0 <= self.p_crossover <= 100 and 0 <= self.p_mutation <= 100,
+              "p_crossover and p_mutation are percentages 0..100")
+        for name in ("w1", "w2", "w3", "stop_cost_per_pixel", "good_cost_per_pixel",
+                     "stall_generations"):
+            v = getattr(self, name)
+            check(isinstance(v, int) and v >= 0, f"{name} must be a non-negative integer, not {v!r}")
+        check(self.fifo_depth >= 8000, f"fifo_depth must hold at least 8000 bytes, not {self.fifo_depth}")
+        check(0 < self.fifo_almost_empty < self.fifo_depth, "fifo_almost_empty must be 1..fifo_depth-1")
+        check(len(self.steps) == 32 and all(isinstance(s, int) for s in self.steps),
+              "steps must be 32 integers (indexed by Rnd32)")
+        check(self.mode in MODES or self.mode == "custom",
+              f"unknown mode {self.mode!r}; modes are {', '.join(MODES)}")
+
+    # ---- geometry -------------------------------------------------------------------------
+    @property
+    def n_genes(self) -> int:
+        """Genes (control points) per citizen: width / spacing."""
+        return self.width // self.spacing
+
+    @property
+    def disp_levels(self) -> int:
+        return self.disp_max - self.disp_min + 1
+
+    @property
+    def max_pixel(self) -> int:
+        return (1 << self.pixel_bits) - 1
+
+    # ---- thresholds -----------------------------------------------------------------------
+    @property
+    def stop_threshold(self) -> int:
+        """Early stop when the best cost is strictly below this (section 3.1)."""
+        return self.stop_cost_per_pixel * self.width * self.w1
+
+    @property
+    def good_threshold(self) -> int:
+        """``good_rule="threshold"``: a citizen is good when cost <= this."""
+        return self.good_cost_per_pixel * self.width * self.w1
+
+    # ---- widths (derived once, read by RTL and testbenches) ---------------------------------
+    @property
+    def max_pixel_error(self) -> int:
+        """Largest matching term of one pixel."""
+        e = self.max_pixel
+        return self.w1 * (e * e if self.match == "ssd" else e)
+
+    @property
+    def max_pixel_cost(self) -> int:
+        """Largest cost of one pixel: matching term plus one ordering or uniqueness penalty (a
+        neighbour pair is either out of order or a duplicate, never both)."""
+        return self.max_pixel_error + max(self.w2, self.w3)
+
+    @property
+    def max_segment_cost(self) -> int:
+        return self.spacing * self.max_pixel_cost
+
+    @property
+    def max_cost(self) -> int:
+        return self.width * self.max_pixel_cost
+
+    @property
+    def segment_cost_bits(self) -> int:
+        return self.max_segment_cost.bit_length()
+
+    @property
+    def cost_bits(self) -> int:
+        """Unsigned width of a citizen's total cost; the worst case cannot overflow it."""
+        return self.max_cost.bit_length()
+
+    @property
+    def disparity_bits(self) -> int:
+        """Signed width of the output disparity N = d_i*m + (d_(i+1) - d_i)*r (units of 1/m pixel)."""
+        lo, hi = self.disp_min * self.spacing, self.disp_max * self.spacing
+        return max(lo.bit_length(), hi.bit_length()) + 1
+
+    @property
+    def x_bits(self) -> int:
+        return (self.width - 1).bit_length()
+
+    @property
+    def position_bits(self) -> int:
+        """Signed width of Y(x) = x + d(x), which ranges over disp_min .. width - 1 + disp_max."""
+        lo, hi = self.disp_min, self.width - 1 + self.disp_max
+        return max(lo.bit_length(), hi.bit_length()) + 1
+
+    # ---- paper GA: evaluations (pixel evaluations count the budget) -----------------------
+    @property
+    def budget_pixel_evaluations(self) -> int:
+        """The paper's work per frame: population x generations x width x height."""
+        return self.population * self.generations * self.width * self.height
+
+    def describe(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["steps"] = list(self.steps)
+        d.update(n_genes=self.n_genes, cost_bits=self.cost_bits, stop_threshold=self.stop_threshold,
+                 good_threshold=self.good_threshold)
+        return d
+
+
+#: Named modes, the paper's first and the recommended one second.
+MODES = {
+    "paper": dict(),
+    "segment": dict(algorithm="segment", init_sweep=True, seed_prev_line=True, stall_generations=0),
+}
+
+
+def preset(mode: str = "paper", **overrides) -> Config:
+    """The configuration of a named mode, with optional field overrides.
+
+    Overrides that change the algorithm make the mode ``"custom"`` unless it is named explicitly.
+    """
+    if mode not in MODES:
+        raise ConfigError(f"unknown mode {mode!r}; modes are {', '.join(MODES)}")
+    fields = dict(MODES[mode])
+    fields.update(overrides)
+    fields.setdefault("mode", mode)
+    return Config(**fields)

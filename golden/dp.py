@@ -1,0 +1,72 @@
+"""The exact optimum of the integer cost over the same spline, by dynamic programming.
+
+A reference for the evaluation only, not a hardware mode. Segment i's cost S_i depends on genes i and
+i + 1 alone (:mod:`golden.fitness`), so the cost of a citizen is a chain, and the Viterbi algorithm
+over the disparity levels of each gene finds its minimum exactly:
+``A_0(v) = 0``, ``A_(i+1)(v') = min_v A_i(v) + S_i(v, v')``, and the last segment, which depends on
+gene n-1 alone, is added at the end. The accumulation runs in float64 (the costs are integers below
+2**53, so it is exact).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .config import Config
+from .spline import round_table
+
+__all__ = ["pair_penalties", "segment_tables", "solve"]
+
+
+def _lane_disparity(cfg: Config) -> np.ndarray:
+    """d[a, b, r]: lane r's integer disparity in a segment whose genes are levels a and b."""
+    lv = np.arange(cfg.disp_min, cfg.disp_max + 1)
+    q = round_table(cfg)  # (m, 2R+1)
+    delta = lv[None, :] - lv[:, None] + cfg.disp_levels - 1
+    return lv[:, None, None] + q.T[delta]
+
+
+def pair_penalties(cfg: Config) -> np.ndarray:
+    """w2 * O + w3 * U of a non-last segment with genes (a, b); it does not depend on the pixels."""
+    d = _lane_disparity(cfg)
+    lv = np.arange(cfg.disp_min, cfg.disp_max + 1)
+    nxt = np.broadcast_to(lv[None, :, None], d.shape[:2] + (1,))
+    step = np.diff(np.concatenate([d, nxt], axis=-1), axis=-1)  # d(x+1) - d(x)
+    return cfg.w2 * (step < -1).sum(-1) + cfg.w3 * (step == -1).sum(-1)
+
+
+def segment_tables(il: np.ndarray, ir: np.ndarray, cfg: Config):
+    """S[i, a, b] for segments 0 .. n-2 and S_last[a] for the last one, on one line pair."""
+    il = np.asarray(il, dtype=np.int64)
+    ir = np.asarray(ir, dtype=np.int64)
+    w, m, n = cfg.width, cfg.spacing, cfg.n_genes
+    lv = np.arange(cfg.disp_min, cfg.disp_max + 1)
+    x = np.arange(w)
+    diff = il[np.clip(x[:, None] + lv[None, :], 0, w - 1)] - ir[:, None]  # (W, levels)
+    vol = cfg.w1 * (diff * diff if cfg.match == "ssd" else np.abs(diff))
+    d = _lane_disparity(cfg) - cfg.disp_min  # (a, b, r) level index
+    pen = pair_penalties(cfg)
+    r = np.arange(m)
+    tables = np.empty((n - 1, len(lv), len(lv)), dtype=np.int64)
+    for i in range(n - 1):
+        tables[i] = vol[i * m + r, d].sum(-1) + pen
+    last = vol[(n - 1) * m + r][:, :].sum(0)  # constant disparity, no penalty inside
+    return tables, last
+
+
+def solve(il: np.ndarray, ir: np.ndarray, cfg: Config) -> tuple[np.ndarray, int]:
+    """(genes, cost) of the exact minimum of the integer cost on one line pair."""
+    tables, last = segment_tables(il, ir, cfg)
+    n, lv = cfg.n_genes, np.arange(cfg.disp_min, cfg.disp_max + 1)
+    acc = np.zeros(len(lv))
+    back = np.zeros((n, len(lv)), dtype=np.int64)
+    for i in range(n - 1):
+        tot = acc[:, None] + tables[i]
+        back[i + 1] = tot.argmin(0)
+        acc = tot.min(0)
+    acc = acc + last
+    g = np.zeros(n, dtype=np.int64)
+    g[-1] = acc.argmin()
+    for i in range(n - 1, 0, -1):
+        g[i - 1] = back[i, g[i]]
+    return lv[g].astype(np.int16), int(acc.min())

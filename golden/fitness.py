@@ -1,0 +1,80 @@
+"""The cost of a citizen, equation (7), in integers, and its per-segment parts.
+
+For a citizen with genes d_0 .. d_(n-1) on the line pair (I_l, I_r) of width W:
+
+``cost = sum over segments i of S_i``, ``S_i = w1 * E_i + w2 * O_i + w3 * U_i`` where, over the
+pixels x of segment i (see :mod:`golden.spline` for d(x) and Y(x) = x + d(x)):
+
+* ``E_i = sum (I_l(clamp(Y(x))) - I_r(x))**2`` (``match="sad"``: the absolute difference);
+* ``O_i = sum [Y(x + 1) < Y(x)]`` over the pixel pairs (x, x + 1) with x in the segment and
+  x + 1 < W: the ordering constraint is violated where two neighbours swap order;
+* ``U_i = sum [Y(x + 1) == Y(x)]`` over the same pairs: two neighbours matched to one pixel.
+
+The pair (last pixel of segment i, first pixel of segment i + 1) belongs to segment i. Since
+``Y(m*(i+1)) = m*(i+1) + d_(i+1)``, S_i depends on genes i and i + 1 only; this is what lets the
+segment GA recombine genes exactly (:mod:`golden.ga`).
+
+Relation to the paper's terms (equations 8-10). The ordering term is the paper's sum of O_x with the
+violation tested between neighbouring pixels. The paper's uniqueness term sums, over every integer
+position y between min(Y) and max(Y), the hits C_y(Y) beyond the first, which is
+``W - (number of distinct values of Y)``. Counting adjacent duplicates instead needs one comparator
+per lane and gives exactly the paper's count whenever Y is non-decreasing (no ordering violation);
+when Y is not monotone it is a lower bound, because a position hit k times can contribute at most
+k - 1 adjacent equal pairs. ``golden.reference`` computes the paper's count for comparison.
+
+Widths: one pixel costs at most ``w1 * 255**2 + max(w2, w3)`` (a pair is either out of order or a
+duplicate, never both), so a segment needs ``cfg.segment_cost_bits`` and a citizen ``cfg.cost_bits``
+unsigned bits (26 for the paper configuration); nothing can overflow them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .config import Config
+from .spline import round_table
+
+__all__ = ["evaluate", "evaluate_parts", "total"]
+
+
+def evaluate_parts(il: np.ndarray, ir: np.ndarray, genes: np.ndarray, cfg: Config):
+    """(E, O, U) per segment for citizens ``genes`` (shape ``(B, P, n)``) on lines ``il``, ``ir``
+    (shape ``(B, W)``). Each part has shape ``(B, P, n)``.
+
+    Pixels are handled as (segment, lane) pairs, shape ``(..., n, m)``, the way the hardware
+    handles them: lane r of segment i has d = d_i + q_r(d_(i+1) - d_i) from the rounding table.
+    """
+    il = np.asarray(il, dtype=np.int16)
+    ir = np.asarray(ir, dtype=np.int16)
+    genes = np.asarray(genes, dtype=np.int16)
+    b, p, n = genes.shape
+    w, m = cfg.width, cfg.spacing
+    if il.shape != (b, w) or ir.shape != (b, w):
+        raise ValueError(f"lines must have shape ({b}, {w}), not {il.shape} and {ir.shape}")
+    if genes.size and (genes.min() < cfg.disp_min or genes.max() > cfg.disp_max):
+        raise ValueError(f"genes must lie in the disparity limit {cfg.disp_min}..{cfg.disp_max}")
+    right_gene = np.concatenate([genes[..., 1:], genes[..., -1:]], axis=-1)
+    q = round_table(cfg).T.astype(np.int16)  # q[D + R, r]
+    d = genes[..., None] + q[right_gene - genes + cfg.disp_levels - 1]  # (B, P, n, m)
+    x = np.arange(w, dtype=np.int16).reshape(n, m)
+    y = (x + d).reshape(b, p * w)
+    left = np.take_along_axis(il, np.clip(y, 0, w - 1), axis=1).reshape(b, p, n, m)
+    diff = (left - ir.reshape(b, 1, n, m)).astype(np.int32)
+    e = diff * diff if cfg.match == "ssd" else np.abs(diff)
+    # Y(x+1) - Y(x) = 1 + d(x+1) - d(x): out of order below 0, a duplicate at 0
+    step = np.zeros((b, p, w), dtype=np.int16)
+    step[..., :-1] = np.diff(d.reshape(b, p, w), axis=-1)
+    step[..., -1] = 0  # the last pixel has no right neighbour
+    step = step.reshape(b, p, n, m)
+    return e.sum(-1), (step < -1).sum(-1), (step == -1).sum(-1)
+
+
+def evaluate(il: np.ndarray, ir: np.ndarray, genes: np.ndarray, cfg: Config) -> np.ndarray:
+    """Segment costs S_i, shape ``(B, P, n)`` int64, of citizens ``genes`` ``(B, P, n)``."""
+    e, o, u = evaluate_parts(il, ir, genes, cfg)
+    return cfg.w1 * e + cfg.w2 * o + cfg.w3 * u
+
+
+def total(il, ir, genes, cfg: Config) -> np.ndarray:
+    """Total cost of each citizen, shape ``(B, P)``."""
+    return evaluate(il, ir, genes, cfg).sum(-1)

@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# Create the project's virtual environment and install everything it needs, simulators included.
+# Idempotent: an existing venv is reused and pip only installs what is missing.
+set -euo pipefail
+python=${1:-python3}
+venv=${2:-.venv}
+
+if ! command -v iverilog >/dev/null 2>&1; then
+  echo "install: iverilog not found; installing Icarus Verilog from the system package manager"
+  if command -v apt-get >/dev/null 2>&1; then
+    sudo_cmd=""
+    [ "$(id -u)" -ne 0 ] && sudo_cmd="sudo"
+    $sudo_cmd apt-get update -qq && $sudo_cmd apt-get install -y -qq iverilog
+  else
+    echo "install: no apt-get here; install Icarus Verilog (iverilog) by hand" >&2
+    exit 1
+  fi
+fi
+if ! command -v g++ >/dev/null 2>&1 || ! command -v make >/dev/null 2>&1; then
+  echo "install: Verilator needs g++ and make" >&2
+  exit 1
+fi
+
+[ -x "$venv/bin/python" ] || "$python" -m venv "$venv"
+"$venv/bin/python" -m pip install -q --upgrade pip
+"$venv/bin/python" -m pip install -q -e . ruff
+echo "install: done ($("$venv/bin/python" -c 'import amaranth, cocotb; print("amaranth", amaranth.__version__, "cocotb", cocotb.__version__)'))"
