@@ -1,0 +1,141 @@
+"""Shared testbench pieces: configuration hand-over, clock and reset, packing of Amaranth layouts,
+monitors and scoreboards on cocotb-bus, and the pytest side that builds each case in its own folder.
+
+A test file ``tb/test_<block>.py`` holds both halves: pytest functions ``test_*`` (run on the host,
+one per simulator and parameter set) that elaborate the block and call :func:`run_block`, and cocotb
+coroutines ``check_*`` that run inside the simulator. The configuration crosses over as JSON in
+``SEEING_EYE_CONFIG``; the random seed in ``SEEING_EYE_SEED`` (printed by both sides).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+from amaranth.hdl import Shape
+
+from golden.config import Config
+
+SIMULATORS = ("verilator", "icarus")
+BUILD_TB = Path(__file__).resolve().parent.parent / "build" / "tb"
+
+
+# ---- host side ------------------------------------------------------------------------------
+def config_env(cfg: Config) -> str:
+    d = dataclasses.asdict(cfg)
+    d["steps"] = list(cfg.steps)
+    return json.dumps(d)
+
+
+def build_dir(request) -> Path:
+    """build/tb/<test id>, so parametrisations never share a build."""
+    name = re.sub(r"[^A-Za-z0-9_.-]+", "_", request.node.name).strip("_")
+    return BUILD_TB / name
+
+
+def run_block(sim: str, request, component, toplevel: str, module: str, cfg: Config,
+              seed: int | None = None, testcase=None, **env):
+    """Elaborate ``component``, run the cocotb tests of ``module`` on ``sim``."""
+    from sim.hdl import run_cocotb
+
+    seed = int(os.environ.get("SEEING_EYE_SEED", "0")) if seed is None else seed
+    print(f"{toplevel} on {sim}: seed {seed}")
+    extra = {"SEEING_EYE_CONFIG": config_env(cfg), "SEEING_EYE_SEED": str(seed)}
+    extra.update({k: v if isinstance(v, str) else json.dumps(v) for k, v in env.items()})
+    return run_cocotb(sim, component, toplevel, module, build_dir(request), extra_env=extra,
+                      testcase=testcase)
+
+
+# ---- simulator side -------------------------------------------------------------------------
+def env_config() -> Config:
+    d = json.loads(os.environ["SEEING_EYE_CONFIG"])
+    d["steps"] = tuple(d["steps"])
+    return Config(**d)
+
+
+def env_seed() -> int:
+    return int(os.environ.get("SEEING_EYE_SEED", "0"))
+
+
+def env_json(name: str, default=None):
+    v = os.environ.get(name)
+    return default if v is None else json.loads(v)
+
+
+def pack(layout, **fields) -> int:
+    """The bits of an Amaranth layout value with the given fields (others zero)."""
+    return layout.const(fields).as_bits()
+
+
+def unpack(layout, bits: int) -> dict:
+    """The fields of an Amaranth layout value, as ints (signed fields sign-extended)."""
+    out = {}
+    for name, field in layout:
+        w = field.width
+        v = (int(bits) >> field.offset) & ((1 << w) - 1)
+        if Shape.cast(field.shape).signed and v >> (w - 1):
+            v -= 1 << w
+        out[name] = v
+    return out
+
+
+def mismatch(what: str, got, expected) -> str | None:
+    """None if equal, else a message naming the first differing index and both values."""
+    got, expected = np.asarray(got), np.asarray(expected)
+    if got.shape != expected.shape:
+        return f"{what}: got {got.size} values, expected {expected.size}"
+    bad = np.flatnonzero(got.reshape(-1) != expected.reshape(-1))
+    if len(bad) == 0:
+        return None
+    k = int(bad[0])
+    return (f"{what}: {len(bad)} of {got.size} differ; first at index {k}: "
+            f"got {got.reshape(-1)[k]}, expected {expected.reshape(-1)[k]}")
+
+
+class Clocked:
+    """Clock and synchronous reset of a DUT with ``clk`` and ``rst``."""
+
+    def __init__(self, dut, period_ns: int = 10):
+        import cocotb
+        from cocotb.clock import Clock
+
+        self.dut = dut
+        cocotb.start_soon(Clock(dut.clk, period_ns, unit="ns").start())
+
+    async def reset(self, cycles: int = 2):
+        from cocotb.triggers import RisingEdge
+
+        self.dut.rst.value = 1
+        for _ in range(cycles):
+            await RisingEdge(self.dut.clk)
+        self.dut.rst.value = 0
+
+    async def cycles(self, n: int):
+        from cocotb.triggers import RisingEdge
+
+        for _ in range(n):
+            await RisingEdge(self.dut.clk)
+
+
+def checked_scoreboard(dut, name: str):
+    """A cocotb-bus Scoreboard whose comparison names the transaction index and first difference."""
+    from cocotb_bus.scoreboard import Scoreboard
+
+    class _Board(Scoreboard):
+        def __init__(self):
+            super().__init__(dut, fail_immediately=True)
+            self.count = 0
+
+        def compare(self, got, exp, log, strict_type=True):
+            msg = mismatch(f"{name} transaction {self.count}", got, exp)
+            self.count += 1
+            if msg:
+                self.errors += 1
+                log.error(msg)
+                raise AssertionError(msg)
+
+    return _Board()
