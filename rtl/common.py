@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
-from amaranth.lib import wiring
-from amaranth.lib.wiring import Out
+from amaranth.hdl import unsigned
+from amaranth.lib import data, wiring
+from amaranth.lib.wiring import In, Out
 
-__all__ = ["strobe"]
+from golden.config import Config
+
+__all__ = ["strobe", "lane_read", "word_read"]
 
 
 def strobe(payload) -> wiring.Signature:
@@ -16,3 +19,29 @@ def strobe(payload) -> wiring.Signature:
     constant ``ready`` as a port of a top-level component.)
     """
     return wiring.Signature({"valid": Out(1), "payload": Out(payload)})
+
+
+def lane_read(cfg: Config, lanes: int) -> wiring.Signature:
+    """``lanes`` independent read ports into a line of pixels, seen from the reader.
+
+    ``addr[k]`` (a pixel position 0 .. W-1) in one cycle gives ``data[k]`` in the next (a block
+    RAM's synchronous read). The "Left" line memory (the paper's I_l) serves the fitness module
+    through it.
+    """
+    return wiring.Signature({
+        "addr": Out(data.ArrayLayout(unsigned(cfg.x_bits), lanes)),
+        "data": In(data.ArrayLayout(unsigned(cfg.pixel_bits), lanes)),
+    })
+
+
+def word_read(cfg: Config, lanes: int) -> wiring.Signature:
+    """One read port returning ``lanes`` consecutive pixels, seen from the reader.
+
+    ``addr`` = k in one cycle gives pixels ``k * lanes .. k * lanes + lanes - 1`` (``data[r]`` is
+    pixel ``k * lanes + r``) in the next. The "Right" line memory (the paper's I_r) serves the
+    fitness module through it.
+    """
+    return wiring.Signature({
+        "addr": Out(unsigned(max(1, (cfg.width // lanes - 1).bit_length()))),
+        "data": In(data.ArrayLayout(unsigned(cfg.pixel_bits), lanes)),
+    })
