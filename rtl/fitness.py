@@ -1,0 +1,453 @@
+"""The fitness module: the integer cost of equation (7) as a pipeline (section 3.3, figure 7).
+
+Golden model: :func:`golden.fitness.evaluate` (segment costs) and :func:`golden.fitness.total`.
+Architecture, timing and resources: ``docs/fitness.md``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from amaranth.hdl import Cat, Const, Module, Mux, Signal, signed, unsigned
+from amaranth.lib import data, memory, stream, wiring
+from amaranth.lib.wiring import In, Out
+
+from golden.config import Config
+from golden.spline import round_table
+
+from .common import lane_read, strobe, word_read
+
+__all__ = ["citizen_layout", "segment_layout", "total_layout", "supported_lanes", "min_depth", "Fitness"]
+
+#: Adder-tree levels between two pipeline registers (two carry chains in series per stage).
+TREE_LEVELS_PER_STAGE = 2
+
+
+def citizen_layout(cfg: Config, tag_bits: int) -> data.StructLayout:
+    """One citizen as the gene bank delivers it: all genes at once, and a tag naming it."""
+    return data.StructLayout({
+        "genes": data.ArrayLayout(signed(cfg.gene_bits), cfg.n_genes),
+        "tag": unsigned(tag_bits),
+    })
+
+
+def segment_layout(cfg: Config, tag_bits: int) -> data.StructLayout:
+    """One segment's cost S_i: the citizen's tag, the segment number i and the cost."""
+    return data.StructLayout({
+        "tag": unsigned(tag_bits),
+        "index": unsigned(max(1, (cfg.n_genes - 1).bit_length())),
+        "cost": unsigned(cfg.segment_cost_bits),
+    })
+
+
+def total_layout(cfg: Config, tag_bits: int) -> data.StructLayout:
+    """A citizen's total cost and its good/bad decision (``good`` = cost <= threshold)."""
+    return data.StructLayout({"tag": unsigned(tag_bits), "cost": unsigned(cfg.cost_bits), "good": 1})
+
+
+def supported_lanes(cfg: Config) -> tuple[int, ...]:
+    """Lane counts the module can be built with: the divisors of the spacing, largest first."""
+    return tuple(k for k in range(cfg.spacing, 0, -1) if cfg.spacing % k == 0)
+
+
+def _is_power_of_two(v: int) -> bool:
+    return v > 0 and v & (v - 1) == 0
+
+
+def _stages(cfg: Config, lanes: int) -> dict:
+    """The pipeline stages (name: cycles) the datapath needs, before padding."""
+    folded = _is_power_of_two(cfg.w1)  # w1 is a shift: the penalty joins the adder tree
+    operands = lanes + (1 if folded else 0)
+    levels = (operands - 1).bit_length()
+    return {
+        "issue": 1,      # gene pair, D = d_(i+1) - d_i addresses the lane table ROM
+        "address": 1,    # Y = x + d(x), clamped to the line, into the Left address registers
+        "memory": 1,     # the line memories' synchronous read
+        "difference": 1,  # I_l(Y) - I_r(x) (SAD: its absolute value)
+        "square": 1 if cfg.match == "ssd" else 0,
+        "tree": -(-levels // TREE_LEVELS_PER_STAGE),
+        "scale": 0 if folded else 1,  # w1 x E + penalty when w1 is not a power of two
+        "accumulate": 1,  # segment and citizen sums, the threshold decision
+    }
+
+
+def min_depth(cfg: Config, lanes: int) -> int:
+    """The fewest pipeline cycles the datapath can be built in for ``lanes`` lanes."""
+    return sum(_stages(cfg, lanes).values())
+
+
+def _lane_tables(cfg: Config, lanes: int):
+    """Contents of the lane table ROM, indexed by ``(phase, D mod 2**dbits)``.
+
+    Entry ``t[k]`` = k + q_r(D) with r = phase x lanes + k, so that ``Y = (x0 + d_i) + t[k]`` for
+    the pixel x = x0 + k of a block starting at x0; ``pen`` = w2 x O + w3 x U of the block's pixel
+    pairs. A block's pairs are (x, x + 1) for its lanes; the right neighbour of the last lane is
+    r + 1 = phase x lanes + lanes, which is the next segment's first pixel when it equals m, where
+    q_m(D) = D gives d_(i+1) (equation 5). The penalty therefore depends on D and the phase alone.
+    Entries for D outside -R..R are unreachable (genes lie in the disparity limit) and hold 0.
+    """
+    m, big_r = cfg.spacing, cfg.disp_levels - 1
+    q = round_table(cfg).astype(np.int64)  # q[r, D + R]
+    dbits = big_r.bit_length() + 1
+    phases = m // lanes
+    t = np.zeros((phases, 1 << dbits, lanes), dtype=np.int64)
+    pen = np.zeros((phases, 1 << dbits), dtype=np.int64)
+    for p in range(phases):
+        r = p * lanes + np.arange(lanes)
+        for dv in range(-big_r, big_r + 1):
+            col = dv + big_r
+            qr = q[r, col]
+            nxt = np.append(qr[1:], q[r[-1] + 1, col] if r[-1] + 1 < m else dv)
+            step = 1 + nxt - qr  # Y(x + 1) - Y(x)
+            key = dv & ((1 << dbits) - 1)
+            t[p, key] = np.arange(lanes) + qr
+            pen[p, key] = cfg.w2 * int((step < 0).sum()) + cfg.w3 * int((step == 0).sum())
+    return dbits, t, pen
+
+
+def _signed_bits(lo: int, hi: int) -> int:
+    return max(lo.bit_length(), hi.bit_length()) + 1
+
+
+class Fitness(wiring.Component):
+    """Equation (7) for one citizen at a time: per-segment costs, the total and good/bad.
+
+    The module walks a citizen's line in ``II = cfg.width // lanes`` blocks of ``lanes`` consecutive
+    pixels, one block per cycle, all blocks of a segment in a row (a segment is
+    ``P = cfg.spacing // lanes`` blocks). Per block it drives one address per lane into the Left
+    line memory (I_l at x + d(x), clamped to the line) and the block number into the Right one
+    (I_r at x), both read one cycle later.
+
+    Parameters
+    ----------
+    cfg : Config
+        Geometry, weights, matching term and disparity limit; every width derives from it.
+    lanes : int
+        Pixels per cycle, a divisor of ``cfg.spacing`` (default ``cfg.lanes``).
+    depth : int
+        Pipeline cycles (default ``cfg.fitness_depth``, the paper's 11); at least
+        :func:`min_depth`, the rest are delay registers before the accumulators.
+    tag_bits : int
+        Width of the tag that travels with a citizen to its results (default 4).
+
+    Members
+    -------
+    i : In(stream.Signature(citizen_layout))
+        Citizens. ``ready`` is a register, high whenever no citizen is being walked: a citizen
+        accepted in cycle t occupies the input until t + II - 1 and the next one can be accepted in
+        t + II, so citizens go back to back with initiation interval II. Any number of idle cycles
+        may separate citizens. The genes must lie in the disparity limit (otherwise the costs are
+        unspecified, as in the golden model, which refuses such citizens).
+    threshold : In(unsigned(cfg.cost_bits))
+        Sampled with the citizen, in the cycle it is accepted: ``good = cost <= threshold``.
+    left : Out(lane_read(cfg, lanes)), right : Out(word_read(cfg, lanes))
+        Read ports into the Left and Right line memories; addresses come straight from registers.
+    seg : Out(strobe(segment_layout))
+        One beat per segment, in segment order: S_i of the citizen with ``tag`` in cycle
+        ``t + (i + 1) * P - 1 + depth``, i.e. ``depth`` cycles after the segment's last block entered.
+    total : Out(strobe(total_layout))
+        The total cost and ``good`` in cycle ``t + II - 1 + depth`` (together with the last segment).
+
+    Latency is ``depth`` cycles from the cycle a citizen's last block enters (t + II - 1) to its
+    total; a citizen costs II cycles of the module. Reset is synchronous and drops any citizen in
+    flight.
+
+    Raises
+    ------
+    TypeError, ValueError
+        On a parameter of the wrong type or out of range, or a depth below :func:`min_depth`.
+    """
+
+    def __init__(self, cfg: Config, *, lanes: int | None = None, depth: int | None = None,
+                 tag_bits: int = 4):
+        if not isinstance(cfg, Config):
+            raise TypeError(f"cfg must be a golden.config.Config, not {cfg!r}")
+        lanes = cfg.lanes if lanes is None else lanes
+        depth = cfg.fitness_depth if depth is None else depth
+        choices = supported_lanes(cfg)
+        if not isinstance(lanes, int) or isinstance(lanes, bool) or lanes not in choices:
+            raise ValueError(f"lanes must be a divisor of the spacing {cfg.spacing} "
+                             f"({', '.join(map(str, choices))}), not {lanes!r}")
+        if not isinstance(depth, int) or isinstance(depth, bool) or depth < 1:
+            raise ValueError(f"depth must be a positive integer, not {depth!r}")
+        need = min_depth(cfg, lanes)
+        if depth < need:
+            raise ValueError(f"depth {depth} is too short for {lanes} lanes: this configuration "
+                             f"needs at least {need} pipeline cycles")
+        if not isinstance(tag_bits, int) or isinstance(tag_bits, bool) or tag_bits < 1:
+            raise ValueError(f"tag_bits must be a positive integer, not {tag_bits!r}")
+        self._cfg, self._lanes, self._depth, self._tag_bits = cfg, lanes, depth, tag_bits
+        super().__init__({
+            "i": In(stream.Signature(citizen_layout(cfg, tag_bits))),
+            "threshold": In(unsigned(cfg.cost_bits)),
+            "left": Out(lane_read(cfg, lanes)),
+            "right": Out(word_read(cfg, lanes)),
+            "seg": Out(strobe(segment_layout(cfg, tag_bits))),
+            "total": Out(strobe(total_layout(cfg, tag_bits))),
+        })
+
+    # ---- read-only parameters ----------------------------------------------------------------
+    @property
+    def cfg(self) -> Config:
+        return self._cfg
+
+    @property
+    def lanes(self) -> int:
+        return self._lanes
+
+    @property
+    def depth(self) -> int:
+        """Cycles from a citizen's last block entering to its total being valid."""
+        return self._depth
+
+    @property
+    def tag_bits(self) -> int:
+        return self._tag_bits
+
+    @property
+    def ii(self) -> int:
+        """Initiation interval: cycles per citizen, ``cfg.width // lanes``."""
+        return self._cfg.width // self._lanes
+
+    @property
+    def blocks_per_segment(self) -> int:
+        return self._cfg.spacing // self._lanes
+
+    @property
+    def seg_offset(self) -> int:
+        """Cycles from a segment's last block entering to its ``seg`` beat (equals ``depth``)."""
+        return self._depth
+
+    @property
+    def min_depth(self) -> int:
+        return min_depth(self._cfg, self._lanes)
+
+    @property
+    def stages(self) -> dict:
+        """Cycles per pipeline stage, padding included (``"pad"``)."""
+        st = _stages(self._cfg, self._lanes)
+        st["pad"] = self._depth - self.min_depth
+        return st
+
+    # ---- the datapath ----------------------------------------------------------------------------
+    def elaborate(self, platform):
+        m = Module()
+        cfg, lanes, ii, per_seg = self._cfg, self._lanes, self.ii, self.blocks_per_segment
+        n, w, pb = cfg.n_genes, cfg.width, cfg.pixel_bits
+        stages = self.stages
+
+        ctrl_layout = data.StructLayout({
+            "first": 1, "last": 1,            # the citizen's first / last block
+            "seg_first": 1, "seg_last": 1,    # the segment's first / last block
+            "seg": unsigned(max(1, (n - 1).bit_length())),
+            "block": unsigned(max(1, (ii - 1).bit_length())),
+            "tag": unsigned(self._tag_bits),
+            "thr": unsigned(cfg.cost_bits),
+        })
+
+        def stage_regs(valid, ctrl, name):
+            """The next stage's valid (reset) and control (no reset) registers."""
+            v = Signal(name=f"{name}_valid")
+            c = Signal(ctrl_layout, name=f"{name}_ctrl", reset_less=True)
+            m.d.sync += [v.eq(valid), c.eq(ctrl)]
+            return v, c
+
+        # ---- stage 0: issue one block per cycle; D addresses the lane table ROM ------------------
+        busy = Signal()
+        block = Signal(range(ii))
+        phase = Signal(range(per_seg)) if per_seg > 1 else Const(0, 1)
+        seg = Signal(range(n))
+        x0 = Signal(range(w))
+        genes = Signal(data.ArrayLayout(signed(cfg.gene_bits), n), reset_less=True)
+        tag = Signal(self._tag_bits, reset_less=True)
+        thr = Signal(cfg.cost_bits, reset_less=True)
+
+        accept = Signal()
+        m.d.comb += [self.i.ready.eq(~busy), accept.eq(self.i.valid & ~busy)]
+        issue = accept | busy
+        cur_block = Mux(accept, 0, block)
+        cur_phase = Mux(accept, 0, phase)
+        cur_seg = Mux(accept, 0, seg)
+        cur_x0 = Mux(accept, 0, x0)
+        cur_genes = Signal.like(genes)
+        m.d.comb += cur_genes.eq(Mux(accept, self.i.payload.genes, genes))
+        cur_tag = Mux(accept, self.i.payload.tag, tag)
+        cur_thr = Mux(accept, self.threshold, thr)
+        seg_last = cur_phase == per_seg - 1
+        d0, d1 = cur_genes[0], cur_genes[1]  # the segment's genes; the last segment has d1 = d0
+
+        with m.If(issue):
+            m.d.sync += [
+                busy.eq(cur_block != ii - 1),
+                block.eq(cur_block + 1),
+                seg.eq(cur_seg + seg_last),
+                x0.eq(cur_x0 + lanes),
+                tag.eq(cur_tag),
+                thr.eq(cur_thr),
+            ]
+            if per_seg > 1:
+                m.d.sync += phase.eq(Mux(seg_last, 0, cur_phase + 1))
+            with m.If(seg_last):  # on to the next segment; the last gene stays (d_n := d_(n-1))
+                m.d.sync += [genes[j].eq(cur_genes[min(j + 1, n - 1)]) for j in range(n)]
+            with m.Else():
+                m.d.sync += genes.eq(cur_genes)
+
+        ctrl0 = Signal(ctrl_layout)
+        m.d.comb += [
+            ctrl0.first.eq(accept), ctrl0.last.eq(cur_block == ii - 1),
+            ctrl0.seg_first.eq(~cur_phase.any()), ctrl0.seg_last.eq(seg_last),
+            ctrl0.seg.eq(cur_seg), ctrl0.block.eq(cur_block), ctrl0.tag.eq(cur_tag), ctrl0.thr.eq(cur_thr),
+        ]
+
+        dbits, t_table, pen_table = _lane_tables(cfg, lanes)
+        big_r = cfg.disp_levels - 1
+        t_bits = _signed_bits(-big_r, lanes - 1 + big_r)
+        pen_bits = max(1, int(pen_table.max()).bit_length())
+        rom_layout = data.StructLayout({"t": data.ArrayLayout(signed(t_bits), lanes),
+                                        "pen": unsigned(pen_bits)})
+        rom_init = [{"t": [int(v) for v in t_table[p, key]], "pen": int(pen_table[p, key])}
+                    for p in range(per_seg) for key in range(1 << dbits)]
+        m.submodules.lane_table = rom = memory.Memory(shape=rom_layout, depth=len(rom_init), init=rom_init)
+        rom_rd = rom.read_port()
+        diff_d = Signal(signed(cfg.gene_bits + 1))
+        m.d.comb += [diff_d.eq(d1 - d0), rom_rd.addr.eq(Cat(diff_d[:dbits], cur_phase if per_seg > 1 else Cat()))]
+
+        pos_bits = _signed_bits(min(0, cfg.disp_min), w - 1 + max(0, cfg.disp_max) + lanes)
+        base = Signal(signed(pos_bits), reset_less=True)  # x0 + d_i; Y of lane k = base + t[k]
+        m.d.sync += base.eq(cur_x0 + d0)
+        v1, c1 = stage_regs(issue, ctrl0, "s1")
+
+        # ---- stage 1: Y = x + d(x), clamped to the line, into the address registers -------------
+        for k in range(lanes):
+            y = Signal(signed(pos_bits), name=f"y{k}")
+            m.d.comb += y.eq(base + rom_rd.data.t[k])
+            clamped = y
+            if cfg.disp_max > 0:
+                clamped = Mux(y > w - 1, w - 1, clamped)
+            if cfg.disp_min < 0:
+                clamped = Mux(y < 0, 0, clamped)
+            m.d.sync += self.left.addr[k].eq(clamped[:cfg.x_bits])
+        m.d.sync += self.right.addr.eq(c1.block)
+        pen = Signal(pen_bits, name="pen2", reset_less=True)
+        m.d.sync += pen.eq(rom_rd.data.pen)
+        v2, c2 = stage_regs(v1, c1, "s2")
+
+        # ---- stage 2: the line memories read -------------------------------------------------
+        pen3 = Signal(pen_bits, name="pen3", reset_less=True)
+        m.d.sync += pen3.eq(pen)
+        v, c = stage_regs(v2, c2, "s3")
+        pen = pen3
+        delay = 4  # the index of the stage the next registers feed
+
+        # ---- stage 3: the difference (SAD: its absolute value) -------------------------------
+        terms = []
+        for k in range(lanes):
+            left, right = self.left.data[k], self.right.data[k]
+            if cfg.match == "ssd":
+                e = Signal(signed(pb + 1), name=f"diff{k}", reset_less=True)
+                m.d.sync += e.eq(left - right)
+                e_max = cfg.max_pixel
+            else:
+                e = Signal(pb, name=f"absdiff{k}", reset_less=True)
+                m.d.sync += e.eq(Mux(left >= right, left - right, right - left))
+                e_max = cfg.max_pixel
+            terms.append((e, e_max))
+
+        def carry(name):
+            """Registers of the side signals (penalty, valid, control) alongside a stage."""
+            nonlocal v, c, pen
+            p = Signal(pen_bits, name=f"pen{name}", reset_less=True)
+            m.d.sync += p.eq(pen)
+            pen = p
+            v, c = stage_regs(v, c, f"s{name}")
+
+        carry(delay)
+        delay += 1
+
+        # ---- stage 4 (SSD): the square; the device's DSP48 multipliers ----------------------
+        if cfg.match == "ssd":
+            squared = []
+            for k, (e, e_max) in enumerate(terms):
+                sq = Signal(2 * pb, name=f"sq{k}", reset_less=True)
+                m.d.sync += sq.eq(e * e)
+                squared.append((sq, e_max * e_max))
+            terms = squared
+            carry(delay)
+            delay += 1
+
+        # ---- adder tree, TREE_LEVELS_PER_STAGE levels per stage ------------------------------
+        folded = stages["scale"] == 0
+        if folded:
+            shift = cfg.w1.bit_length() - 1
+            terms = [(sig if shift == 0 else Cat(Const(0, shift), sig), mx * cfg.w1) for sig, mx in terms]
+            terms.append((pen, int(pen_table.max())))
+        level = 0
+        for _ in range(stages["tree"]):
+            for _ in range(TREE_LEVELS_PER_STAGE):
+                if len(terms) == 1:
+                    break
+                nxt = []
+                for j in range(0, len(terms) - 1, 2):
+                    (a, ma), (b, mb) = terms[j], terms[j + 1]
+                    s = Signal(max(1, (ma + mb).bit_length()), name=f"sum{level}_{j // 2}")
+                    m.d.comb += s.eq(a + b)
+                    nxt.append((s, ma + mb))
+                if len(terms) % 2:
+                    nxt.append(terms[-1])
+                terms = nxt
+                level += 1
+            regs = []
+            for j, (sig, mx) in enumerate(terms):
+                r = Signal(max(1, mx.bit_length()), name=f"tree{delay}_{j}", reset_less=True)
+                m.d.sync += r.eq(sig)
+                regs.append((r, mx))
+            terms = regs
+            carry(delay)
+            delay += 1
+        (cost, cost_max), = terms
+
+        # ---- w1 x E + penalty when w1 is not a power of two ---------------------------------
+        if not folded:
+            cost_max = cost_max * cfg.w1 + int(pen_table.max())
+            scaled = Signal(cost_max.bit_length(), name="block_cost", reset_less=True)
+            m.d.sync += scaled.eq(cost * cfg.w1 + pen)
+            cost = scaled
+            carry(delay)
+            delay += 1
+        assert cost_max <= lanes * cfg.max_pixel_cost, "block cost bound exceeds the configuration's"
+
+        # ---- padding to the configured depth ------------------------------------------------
+        for j in range(stages["pad"]):
+            r = Signal(cost.shape(), name=f"pad{j}", reset_less=True)
+            m.d.sync += r.eq(cost)
+            cost = r
+            carry(delay)
+            delay += 1
+        assert delay == self._depth, (delay, self._depth)
+
+        # ---- accumulate: segment cost, total cost and (total - threshold - 1) < 0 -------------
+        seg_acc = Signal(cfg.segment_cost_bits, reset_less=True)
+        if per_seg == 1:
+            m.d.sync += seg_acc.eq(cost)
+        else:
+            m.d.sync += seg_acc.eq(Mux(c.seg_first, 0, seg_acc) + cost)
+        total = Signal(cfg.cost_bits, reset_less=True)
+        m.d.sync += total.eq(Mux(c.first, 0, total) + cost)
+        # good = total <= thr  <=>  total + ~thr < 0, with ~thr = -thr - 1 in cost_bits + 1 bits
+        over = Signal(signed(cfg.cost_bits + 1), reset_less=True)
+        m.d.sync += over.eq(Mux(c.first, (~Cat(c.thr, Const(0, 1))).as_signed(), over) + cost)
+        seg_valid, total_valid = Signal(), Signal()
+        seg_index = Signal.like(self.seg.payload.index, reset_less=True)
+        seg_tag = Signal(self._tag_bits, reset_less=True)
+        m.d.sync += [seg_valid.eq(v & c.seg_last), total_valid.eq(v & c.last),
+                     seg_index.eq(c.seg), seg_tag.eq(c.tag)]
+        m.d.comb += [
+            self.seg.valid.eq(seg_valid),
+            self.seg.payload.tag.eq(seg_tag),
+            self.seg.payload.index.eq(seg_index),
+            self.seg.payload.cost.eq(seg_acc),
+            self.total.valid.eq(total_valid),
+            self.total.payload.tag.eq(seg_tag),
+            self.total.payload.cost.eq(total),
+            self.total.payload.good.eq(over[-1]),
+        ]
+        return m
