@@ -31,12 +31,19 @@ SIMULATORS = ("verilator", "icarus")
 LINT_WAIVERS = {
     "WIDTHEXPAND": "Amaranth defines arithmetic and comparison operands to be extended to the result's "
                    "width; Yosys's Verilog back end leaves that extension implicit, which is the same "
-                   "thing in Verilog. Truncation (WIDTHTRUNC) stays an error.",
+                   "thing in Verilog.",
+    "WIDTHTRUNC": "Yosys's Verilog back end writes Amaranth's `x == 0` as the logical negation `!x` of "
+                  "a vector, which Verilator reports as a truncation to one bit; it is exact Verilog. "
+                  "Amaranth assignments (`a.eq(b)`) truncate by the language's definition, so a "
+                  "truncation in generated code is always the one written in the Amaranth source.",
     "PROCASSINIT": "Amaranth gives every register its initial value in the declaration (the FPGA's "
                    "power-on value, the INIT of the flip-flop) besides its synchronous reset; intended.",
     "UNUSEDSIGNAL": "Amaranth emits a named wire for every field of a struct-typed signal (e.g. "
                     "i__payload.pixel) for waveform viewers, and keeps the carry bit of counters; these "
                     "wires drive nothing.",
+    "DECLFILENAME": "Amaranth writes a design and all its elaboratable submodules (e.g. the FIFO inside the "
+                    "random source) into one file, one Verilog module each, named <top>.<submodule>; only "
+                    "the top module can match the file's name.",
 }
 
 
