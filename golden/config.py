@@ -65,8 +65,8 @@ class Config:
         them per pixel and scale by the line width: ``stop_cost_per_pixel`` = 16 (an RMS error of
         4 grey levels, the noise of two cameras after 5-pixel smoothing: a line this good cannot
         be improved by search) and ``good_cost_per_pixel`` = 256 (RMS error 16: the citizen
-        matches most of the line). ``good_rule="threshold"`` is the paper's rule, ``"mean"``
-        keeps the citizens whose cost is at most the population mean (10 x cost <= sum of costs).
+        matches most of the line). A citizen is good when its cost is at most
+        ``good_threshold``; the fitness module makes that comparison.
 
     Hardware
         ``fitness_depth`` = 11 pipeline cycles (section 3.3), ``lanes`` pixels evaluated per
@@ -103,7 +103,6 @@ class Config:
     match: str = "ssd"
     stop_cost_per_pixel: int = 16
     good_cost_per_pixel: int = 256
-    good_rule: str = "threshold"
     fitness_depth: int = 11
     lanes: int = 20
     fifo_depth: int = 8192
@@ -129,8 +128,6 @@ class Config:
         check(self.algorithm in ("paper", "segment"),
               f"algorithm must be 'paper' or 'segment', not {self.algorithm!r}")
         check(self.match in ("ssd", "sad"), f"match must be 'ssd' or 'sad', not {self.match!r}")
-        check(self.good_rule in ("threshold", "mean"),
-              f"good_rule must be 'threshold' or 'mean', not {self.good_rule!r}")
         check(self.width % self.spacing == 0,
               f"width {self.width} must be a multiple of the control-point spacing {self.spacing}")
         check(self.n_genes >= 2, f"need at least 2 control points, width/spacing = {self.n_genes}")
@@ -179,7 +176,7 @@ class Config:
 
     @property
     def good_threshold(self) -> int:
-        """``good_rule="threshold"``: a citizen is good when cost <= this."""
+        """A citizen is good when its cost is at most this (section 3.1)."""
         return self.good_cost_per_pixel * self.width * self.w1
 
     # ---- widths (derived once, read by RTL and testbenches) ---------------------------------

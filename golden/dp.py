@@ -15,7 +15,7 @@ import numpy as np
 from .config import Config
 from .spline import round_table
 
-__all__ = ["pair_penalties", "segment_tables", "solve"]
+__all__ = ["pair_penalties", "cost_volume", "segment_tables", "solve", "solve_volume"]
 
 
 def _lane_disparity(cfg: Config) -> np.ndarray:
@@ -35,15 +35,24 @@ def pair_penalties(cfg: Config) -> np.ndarray:
     return cfg.w2 * (step < -1).sum(-1) + cfg.w3 * (step == -1).sum(-1)
 
 
-def segment_tables(il: np.ndarray, ir: np.ndarray, cfg: Config):
-    """S[i, a, b] for segments 0 .. n-2 and S_last[a] for the last one, on one line pair."""
+def cost_volume(il: np.ndarray, ir: np.ndarray, cfg: Config) -> np.ndarray:
+    """vol[x, v] = w1 x the matching term of pixel x at disparity level v (the clamped read)."""
     il = np.asarray(il, dtype=np.int64)
     ir = np.asarray(ir, dtype=np.int64)
-    w, m, n = cfg.width, cfg.spacing, cfg.n_genes
     lv = np.arange(cfg.disp_min, cfg.disp_max + 1)
-    x = np.arange(w)
-    diff = il[np.clip(x[:, None] + lv[None, :], 0, w - 1)] - ir[:, None]  # (W, levels)
-    vol = cfg.w1 * (diff * diff if cfg.match == "ssd" else np.abs(diff))
+    x = np.arange(cfg.width)
+    diff = il[np.clip(x[:, None] + lv[None, :], 0, cfg.width - 1)] - ir[:, None]  # (W, levels)
+    return cfg.w1 * (diff * diff if cfg.match == "ssd" else np.abs(diff))
+
+
+def segment_tables(il: np.ndarray, ir: np.ndarray, cfg: Config, vol: np.ndarray | None = None):
+    """S[i, a, b] for segments 0 .. n-2 and S_last[a] for the last one, on one line pair.
+
+    ``vol`` replaces the matching term by another cost volume (W, levels), for studies of
+    matching terms the hardware does not have."""
+    m, n = cfg.spacing, cfg.n_genes
+    lv = np.arange(cfg.disp_min, cfg.disp_max + 1)
+    vol = cost_volume(il, ir, cfg) if vol is None else vol
     d = _lane_disparity(cfg) - cfg.disp_min  # (a, b, r) level index
     pen = pair_penalties(cfg)
     r = np.arange(m)
@@ -56,7 +65,12 @@ def segment_tables(il: np.ndarray, ir: np.ndarray, cfg: Config):
 
 def solve(il: np.ndarray, ir: np.ndarray, cfg: Config) -> tuple[np.ndarray, int]:
     """(genes, cost) of the exact minimum of the integer cost on one line pair."""
-    tables, last = segment_tables(il, ir, cfg)
+    return solve_volume(cost_volume(il, ir, cfg), cfg)
+
+
+def solve_volume(vol: np.ndarray, cfg: Config) -> tuple[np.ndarray, int]:
+    """(genes, cost) of the exact minimum over the spline of a given matching-cost volume."""
+    tables, last = segment_tables(None, None, cfg, vol)
     n, lv = cfg.n_genes, np.arange(cfg.disp_min, cfg.disp_max + 1)
     acc = np.zeros(len(lv))
     back = np.zeros((n, len(lv)), dtype=np.int64)

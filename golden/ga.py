@@ -21,7 +21,7 @@ Paper GA, per line
     2. for each generation g = 0, 1, ...: evaluate every citizen; the best is the lowest cost, the
        lowest index on ties. Stop if the best cost is below ``stop_threshold`` or g is the last
        generation. Otherwise visit the citizens in index order; a *good* one (cost <=
-       ``good_threshold``, or with ``good_rule="mean"`` P x cost <= the sum of the P costs) is kept;
+       ``good_threshold``) is kept;
        for a bad one draw Rnd100 r1: if r1 < p_crossover, draw Rnd10 (partner) and Rnd32 (start) and
        cross over; else draw Rnd100 r2: if r2 < p_mutation, draw Rnd10 (source), Rnd32 (position)
        and Rnd256 (value) and mutate; else insert a new citizen (n Rnd256 draws). Operators read the
@@ -220,10 +220,7 @@ def _paper(run: _Run) -> tuple[np.ndarray, np.ndarray]:
         alive, cost = alive[go_on], cost[go_on]
         if len(alive) == 0:
             break
-        if cfg.good_rule == "threshold":
-            good = cost <= cfg.good_threshold
-        else:
-            good = p * cost <= cost.sum(-1, keepdims=True)
+        good = cost <= cfg.good_threshold
         for c in range(p):
             bad = ~good[:, c]
             r1 = np.zeros(len(alive), dtype=np.int64)
