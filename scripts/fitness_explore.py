@@ -1,0 +1,141 @@
+"""Resources and logic depth of the fitness module and of the alternatives it was chosen over.
+
+Runs Yosys ``synth_xilinx -family xc4v`` (through :func:`sim.synth.synthesize`) on
+
+* the :class:`rtl.fitness.Fitness` module for the lane counts asked for;
+* ``--window``: the sliding-window alternative's read network alone (a register window over the
+  disparity range, shifted by ``lanes`` pixels a cycle, and one 64-to-1 pixel multiplexer per lane);
+* ``--lut-squares``: the same Fitness with ``-nodsp`` (squares in LUTs instead of DSP48).
+
+Usage: ``python scripts/fitness_explore.py [--lanes 20 5 1] [--window] [--lut-squares] [--out DIR]``;
+prints one JSON object per design. The numbers in ``docs/fitness.md`` come from this script.
+
+Amaranth names the elements of an array-shaped port ``left__data[0]`` etc.; Yosys's ABC9 step dies
+without a message on a wire whose name is a port's name plus a bit index, so the Verilog handed to
+Yosys has those brackets renamed (``left__data<0>``). Only names change, not logic.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from amaranth.hdl import Module, Signal, unsigned  # noqa: E402
+from amaranth.lib import data, wiring  # noqa: E402
+from amaranth.lib.wiring import In, Out  # noqa: E402
+
+from golden.config import Config  # noqa: E402
+from sim.hdl import verilog  # noqa: E402
+from sim.synth import _SEQUENTIAL, _yosys, summarize, synthesize  # noqa: E402
+
+_ESCAPED = re.compile(r"\\(\S+) ")
+
+
+def sanitized_verilog(component, name: str) -> str:
+    """Verilog of ``component`` with ``[``/``]`` inside escaped identifiers renamed ``<``/``>``."""
+    return _ESCAPED.sub(lambda mo: "\\" + mo.group(1).replace("[", "<").replace("]", ">") + " ",
+                        verilog(component, name))
+
+
+def synth(component, name: str, workdir: Path, nodsp: bool = False) -> dict:
+    workdir = Path(workdir)
+    workdir.mkdir(parents=True, exist_ok=True)
+    path = workdir / f"{name}.v"
+    path.write_text(sanitized_verilog(component, name))
+    if not nodsp:
+        return synthesize(path, name, workdir)
+    stat, ltp = workdir / f"{name}.stat.txt", workdir / f"{name}.ltp.txt"
+    script = (f"read_verilog {path.resolve()}; synth_xilinx -family xc4v -nodsp -top {name}; "
+              f"tee -q -o {stat} stat; delete {_SEQUENTIAL}; tee -q -o {ltp} ltp")
+    with open(workdir / f"{name}.yosys.log", "w") as f:
+        subprocess.run([_yosys(), "-q", "-p", script], stdout=f, stderr=subprocess.STDOUT, check=True)
+    return summarize(stat.read_text(), ltp.read_text())
+
+
+def path_kinds(workdir: Path, name: str) -> dict:
+    """The cell types along the longest path that ``ltp`` reported (LUT/MUXF vs carry chain)."""
+    mapped = (Path(workdir) / f"{name}.mapped.v")
+    ltp = (Path(workdir) / f"{name}.ltp.txt")
+    if not mapped.exists() or not ltp.exists():
+        return {}
+    types = {}
+    for mo in re.finditer(r"^\s*([A-Z][A-Z0-9_]*)\s+(\\\S+|\S+)\s*\(", mapped.read_text(), re.M):
+        types[mo.group(2).lstrip("\\")] = mo.group(1)
+    kinds = {}
+    for mo in re.finditer(r"\(via (\S+)\)", ltp.read_text()):
+        t = types.get(mo.group(1), "?")
+        k = "carry" if t in ("MUXCY", "XORCY") else ("DSP48" if t.startswith("DSP") else
+                                                      ("LUT/MUXF" if t.startswith(("LUT", "MUXF")) else t))
+        kinds[k] = kinds.get(k, 0) + 1
+    return kinds
+
+
+class WindowRead(wiring.Component):
+    """The sliding-window alternative's read network (no cost logic): a window of
+    lanes + levels - 1 pixels of I_l, loaded ``lanes`` pixels a cycle from a word read, and per lane
+    a multiplexer choosing one of ``levels`` pixels by the lane's disparity offset."""
+
+    def __init__(self, cfg: Config, lanes: int):
+        self._cfg, self._lanes = cfg, lanes
+        self._span = lanes + cfg.disp_levels - 1
+        super().__init__({
+            "word": In(data.ArrayLayout(unsigned(cfg.pixel_bits), lanes)),
+            "offset": In(data.ArrayLayout(unsigned(range(cfg.disp_levels)), lanes)),
+            "pixel": Out(data.ArrayLayout(unsigned(cfg.pixel_bits), lanes)),
+        })
+
+    def elaborate(self, platform):
+        m = Module()
+        cfg, lanes = self._cfg, self._lanes
+        win = [Signal(cfg.pixel_bits, name=f"win{j}") for j in range(self._span + lanes)]
+        m.d.sync += [win[j].eq(win[j + lanes]) for j in range(self._span)]
+        m.d.sync += [win[self._span + k].eq(self.word[k]) for k in range(lanes)]
+        for k in range(lanes):
+            with m.Switch(self.offset[k]):
+                for o in range(cfg.disp_levels):
+                    with m.Case(o):
+                        m.d.sync += self.pixel[k].eq(win[k + o])
+        return m
+
+
+def main(argv=None) -> int:
+    from rtl.fitness import Fitness
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--lanes", type=int, nargs="*", default=[20])
+    ap.add_argument("--window", action="store_true")
+    ap.add_argument("--lut-squares", action="store_true")
+    ap.add_argument("--out", type=Path, default=ROOT / "build" / "fitness_explore")
+    args = ap.parse_args(argv)
+    cfg = Config()
+    for lanes in args.lanes:
+        f = Fitness(cfg, lanes=lanes)
+        wd = args.out / f"fitness_l{lanes}"
+        res = synth(f, "fitness", wd)
+        res["path"] = path_kinds(wd, "fitness")
+        res.pop("cells")
+        print(json.dumps({"design": f"fitness lanes={lanes} depth={f.depth} min_depth={f.min_depth}", **res}),
+              flush=True)
+        if args.lut_squares:
+            res = synth(f, "fitness", args.out / f"fitness_l{lanes}_nodsp", nodsp=True)
+            res.pop("cells")
+            print(json.dumps({"design": f"fitness lanes={lanes}, squares in LUTs (-nodsp)", **res}), flush=True)
+    if args.window:
+        for lanes in args.lanes:
+            wd = args.out / f"window_l{lanes}"
+            res = synth(WindowRead(cfg, lanes), "window", wd)
+            res["path"] = path_kinds(wd, "window")
+            res.pop("cells")
+            print(json.dumps({"design": f"sliding-window read network lanes={lanes}", **res}), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,489 @@
+"""Fitness (rtl/fitness.py) against golden.fitness.evaluate, on Verilator and Icarus.
+
+The DUT is :class:`FitnessHarness`: the Fitness module with plain Amaranth memories behind its Left
+(``lanes`` read ports) and Right (one word-wide read port) signatures, and a load port writing
+``lanes`` pixels of both lines per cycle. A cocotb coroutine drives citizens (back to back or with
+idle cycles), loads lines between bursts, and checks in order every segment beat and every total
+against the golden model, including the cycle it arrives in: segment i of a citizen accepted in
+cycle t in cycle t + (i + 1) * P - 1 + depth, its total in t + II - 1 + depth, and ``ready`` low for
+exactly II - 1 cycles after an acceptance.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+from collections import deque
+
+import numpy as np
+import pytest
+from amaranth.hdl import Module, unsigned
+from amaranth.lib import data, memory, stream, wiring
+from amaranth.lib.wiring import In, Out
+
+from common import SIMULATORS, Clocked, env_config, env_json, env_seed, pack, run_block, unpack
+from golden.config import Config
+from rtl.common import strobe
+from rtl.fitness import Fitness, citizen_layout, min_depth, segment_layout, total_layout
+
+# ---- the harness ----------------------------------------------------------------------------
+
+
+def load_layout(cfg: Config, lanes: int) -> data.StructLayout:
+    """One load beat: word ``addr`` (pixels addr*lanes ..) of both lines."""
+    return data.StructLayout({
+        "addr": unsigned(max(1, (cfg.width // lanes - 1).bit_length())),
+        "left": data.ArrayLayout(unsigned(cfg.pixel_bits), lanes),
+        "right": data.ArrayLayout(unsigned(cfg.pixel_bits), lanes),
+    })
+
+
+class FitnessHarness(wiring.Component):
+    """Fitness with its two line memories (synchronous reads, like block RAMs) and a load port."""
+
+    def __init__(self, cfg: Config, *, lanes: int, depth: int, tag_bits: int):
+        self.fitness = Fitness(cfg, lanes=lanes, depth=depth, tag_bits=tag_bits)
+        self._cfg, self._lanes = cfg, lanes
+        super().__init__({
+            "i": In(stream.Signature(citizen_layout(cfg, tag_bits))),
+            "threshold": In(unsigned(cfg.cost_bits)),
+            "seg": Out(strobe(segment_layout(cfg, tag_bits))),
+            "total": Out(strobe(total_layout(cfg, tag_bits))),
+            "load": In(strobe(load_layout(cfg, lanes))),
+        })
+
+    def elaborate(self, platform):
+        m = Module()
+        cfg, lanes = self._cfg, self._lanes
+        m.submodules.fitness = fit = self.fitness
+        wiring.connect(m, wiring.flipped(self.i), fit.i)
+        wiring.connect(m, fit.seg, wiring.flipped(self.seg))
+        wiring.connect(m, fit.total, wiring.flipped(self.total))
+        m.d.comb += fit.threshold.eq(self.threshold)
+
+        m.submodules.left = left = memory.Memory(shape=unsigned(cfg.pixel_bits), depth=cfg.width, init=[])
+        for k in range(lanes):
+            wp = left.write_port()
+            m.d.comb += [wp.addr.eq(self.load.payload.addr * lanes + k), wp.data.eq(self.load.payload.left[k]),
+                         wp.en.eq(self.load.valid)]
+        for k in range(lanes):
+            rp = left.read_port()
+            m.d.comb += [rp.addr.eq(fit.left.addr[k]), fit.left.data[k].eq(rp.data)]
+
+        m.submodules.right = right = memory.Memory(shape=data.ArrayLayout(unsigned(cfg.pixel_bits), lanes),
+                                                   depth=cfg.width // lanes, init=[])
+        wp = right.write_port()
+        m.d.comb += [wp.addr.eq(self.load.payload.addr), wp.data.eq(self.load.payload.right),
+                     wp.en.eq(self.load.valid)]
+        rp = right.read_port()
+        m.d.comb += [rp.addr.eq(fit.right.addr), fit.right.data.eq(rp.data)]
+        return m
+
+
+# ---- cocotb side ----------------------------------------------------------------------------
+try:
+    import cocotb
+    from cocotb.triggers import ReadOnly, RisingEdge
+except ImportError:  # pragma: no cover - the host side needs no simulator
+    cocotb = None
+
+
+class FitnessTB:
+    """Clock, reset, line loading, the citizen driver and the in-order checker of both outputs."""
+
+    def __init__(self, dut):
+        from golden.fitness import evaluate
+
+        self.evaluate = evaluate
+        self.dut = dut
+        self.cfg = cfg = env_config()
+        self.lanes = env_json("FITNESS_LANES")
+        self.depth = env_json("FITNESS_DEPTH")
+        self.tag_bits = env_json("FITNESS_TAG_BITS")
+        self.ii = cfg.width // self.lanes
+        self.per_seg = cfg.spacing // self.lanes
+        self.rng = np.random.default_rng(env_seed())
+        self.cit_layout = citizen_layout(cfg, self.tag_bits)
+        self.seg_layout = segment_layout(cfg, self.tag_bits)
+        self.tot_layout = total_layout(cfg, self.tag_bits)
+        self.load_layout = load_layout(cfg, self.lanes)
+        self.clock = Clocked(dut)
+        self.cycle = 0
+        self.sent = 0          # citizens accepted so far (the tag is this count mod 2**tag_bits)
+        self.latencies = []    # measured: total cycle - (accept cycle + II - 1)
+        self.seg_offsets = []  # measured: beat cycle - (accept cycle + (i + 1) * P - 1)
+        self.intervals = []    # cycles between acceptances of citizens offered back to back
+        self.goods = []
+        self.il = self.ir = None
+
+    async def start(self):
+        d = self.dut
+        d.i__valid.value = 0
+        d.load__valid.value = 0
+        d.threshold.value = 0
+        d.i__payload.value = 0
+        d.load__payload.value = 0
+        await self.clock.reset()
+        await RisingEdge(d.clk)
+        self.cycle = 0
+
+    async def load(self, il, ir):
+        """Write both lines, ``lanes`` pixels a cycle, through the harness load port."""
+        il, ir = np.asarray(il, int), np.asarray(ir, int)
+        assert il.shape == ir.shape == (self.cfg.width,)
+        d, lanes = self.dut, self.lanes
+        for a in range(self.ii):
+            d.load__valid.value = 1
+            d.load__payload.value = pack(self.load_layout, addr=a,
+                                         left=[int(v) for v in il[a * lanes:(a + 1) * lanes]],
+                                         right=[int(v) for v in ir[a * lanes:(a + 1) * lanes]])
+            await RisingEdge(d.clk)
+            self.cycle += 1
+        d.load__valid.value = 0
+        self.il, self.ir = il, ir
+
+    def expected(self, genes):
+        return self.evaluate(self.il[None], self.ir[None], np.asarray(genes, np.int16)[None, None],
+                             self.cfg)[0, 0].astype(int)
+
+    async def run(self, citizens, idle=0.0, corrupt=None):
+        """Send ``citizens`` (pairs of genes and threshold) and check every result.
+
+        ``idle``: the chance of idle cycles (1 .. 2 II of them) before each citizen. ``corrupt``:
+        (citizen number in this call, segment) whose expected cost is made wrong by one.
+        """
+        cfg, d, ii, per_seg, depth = self.cfg, self.dut, self.ii, self.per_seg, self.depth
+        todo = deque(citizens)
+        exp_seg, exp_tot = deque(), deque()
+        holding = None
+        gap = 0
+        last_accept = None
+        offered_at = None
+        bound = self.cycle + len(citizens) * (3 * ii + 2) + depth + ii + 16
+        mask = (1 << self.tag_bits) - 1
+        while todo or holding is not None or exp_seg or exp_tot:
+            assert self.cycle <= bound, (f"cycle {self.cycle}: gave up waiting ({len(todo)} citizens unsent, "
+                                         f"{len(exp_seg)} segment beats and {len(exp_tot)} totals missing)")
+            if holding is None and todo:
+                if gap == 0 and idle and self.rng.random() < idle:
+                    gap = int(self.rng.integers(1, 2 * ii + 1))
+                if gap:
+                    gap -= 1
+                else:
+                    holding = todo.popleft()
+                    offered_at = self.cycle
+            if holding is None:  # idle: random payload, which must be ignored
+                d.i__valid.value = 0
+                d.i__payload.value = pack(self.cit_layout, genes=[int(v) for v in self.rng.integers(
+                    cfg.disp_min, cfg.disp_max + 1, cfg.n_genes)], tag=int(self.rng.integers(0, mask + 1)))
+                d.threshold.value = int(self.rng.integers(0, 1 << cfg.cost_bits))
+            else:
+                genes, thr = holding
+                d.i__valid.value = 1
+                d.i__payload.value = pack(self.cit_layout, genes=[int(g) for g in genes], tag=self.sent & mask)
+                d.threshold.value = int(thr)
+            await ReadOnly()
+            t = self.cycle
+            ready = int(d.i__ready.value)
+            want_ready = last_accept is None or t >= last_accept + ii
+            assert ready == want_ready, (f"cycle {t}: ready is {ready}, expected {int(want_ready)} "
+                                         f"(last acceptance in cycle {last_accept}, II {ii})")
+            if holding is not None and ready:
+                genes, thr = holding
+                segs = self.expected(genes)
+                total = int(segs.sum())
+                n = self.sent
+                for i, s in enumerate(segs):
+                    exp_seg.append(dict(citizen=n, tag=n & mask, index=i, cost=int(s),
+                                        accept=t, cycle=t + (i + 1) * per_seg - 1 + depth, genes=genes))
+                exp_tot.append(dict(citizen=n, tag=n & mask, cost=total, good=int(total <= thr),
+                                    accept=t, cycle=t + ii - 1 + depth, genes=genes, thr=int(thr)))
+                if corrupt is not None and n - self._call_sent == corrupt[0]:
+                    exp_seg[-len(segs) + corrupt[1]]["cost"] += 1
+                if last_accept is not None and offered_at <= last_accept + 1:
+                    self.intervals.append(t - last_accept)
+                last_accept = t
+                self.sent += 1
+                holding = None
+            if int(d.seg__valid.value):
+                got = unpack(self.seg_layout, int(d.seg__payload.value))
+                assert exp_seg, f"cycle {t}: segment beat {got} when none was expected"
+                e = exp_seg.popleft()
+                self.seg_offsets.append(t - (e["accept"] + (e["index"] + 1) * per_seg - 1))
+                where = f"citizen {e['citizen']} segment {e['index']} (genes {list(map(int, e['genes']))})"
+                assert t == e["cycle"], (f"{where}: beat in cycle {t}, expected in {e['cycle']} "
+                                         f"(offset {self.seg_offsets[-1]}, configured {depth})")
+                for f in ("tag", "index", "cost"):
+                    assert got[f] == e[f], f"{where}: {f} is {got[f]}, expected {e[f]}"
+            elif exp_seg:
+                assert t < exp_seg[0]["cycle"], (f"citizen {exp_seg[0]['citizen']} segment {exp_seg[0]['index']}: "
+                                                 f"no beat in cycle {exp_seg[0]['cycle']}")
+            if int(d.total__valid.value):
+                got = unpack(self.tot_layout, int(d.total__payload.value))
+                assert exp_tot, f"cycle {t}: total {got} when none was expected"
+                e = exp_tot.popleft()
+                self.latencies.append(t - (e["accept"] + ii - 1))
+                where = f"citizen {e['citizen']} (threshold {e['thr']}, genes {list(map(int, e['genes']))})"
+                assert t == e["cycle"], (f"{where}: total in cycle {t}, expected in {e['cycle']} "
+                                         f"(latency {self.latencies[-1]}, configured {depth})")
+                for f in ("tag", "cost", "good"):
+                    assert got[f] == e[f], f"{where}: {f} is {got[f]}, expected {e[f]}"
+                self.goods.append(e["good"])
+            elif exp_tot:
+                assert t < exp_tot[0]["cycle"], f"citizen {exp_tot[0]['citizen']}: no total in cycle {exp_tot[0]['cycle']}"
+            await RisingEdge(d.clk)
+            self.cycle += 1
+
+    _call_sent = 0
+
+    async def check(self, il, ir, citizens, idle=0.0, corrupt=None):
+        await self.load(il, ir)
+        self._call_sent = self.sent
+        await self.run(citizens, idle=idle, corrupt=corrupt)
+
+
+# ---- stimulus -------------------------------------------------------------------------------
+def _random_genes(rng, cfg, k=1):
+    return rng.integers(cfg.disp_min, cfg.disp_max + 1, (k, cfg.n_genes))
+
+
+def _thresholds(rng, tb, genes_list):
+    """Around the golden cost (equal: good; one less: bad), the configured one, and the extremes."""
+    out = []
+    for g in genes_list:
+        cost = int(tb.expected(g).sum())
+        kind = rng.integers(0, 6)
+        thr = [cost, max(cost - 1, 0), cost + 1, tb.cfg.good_threshold, 0, (1 << tb.cfg.cost_bits) - 1][kind]
+        out.append((np.asarray(g), min(thr, (1 << tb.cfg.cost_bits) - 1)))
+    return out
+
+
+def _directed_genes(cfg):
+    """Constant fields at the limits, ramps, alternating extremes, one-to-many and descents."""
+    n, lo, hi, m = cfg.n_genes, cfg.disp_min, cfg.disp_max, cfg.spacing
+    idx = np.arange(n)
+    fields = [
+        np.full(n, lo), np.full(n, hi),                            # the limits; hi pushes Y past W-1
+        np.where(idx % 2 == 0, hi, lo), np.where(idx % 2 == 0, lo, hi),  # non-monotone: |D| = R
+        np.clip(lo + idx, lo, hi), np.clip(hi - idx, lo, hi),      # monotone ramps
+        np.clip(hi - m * idx, lo, hi),                             # D = -m: pixels map to one position
+        np.clip(hi - (m + 1) * idx, lo, hi), np.clip(hi - (m - 1) * idx, lo, hi),
+        np.clip(hi - 2 * m * idx, lo, hi),                         # D = -2m: every pair out of order
+        np.concatenate([np.full(n // 2, lo), np.full(n - n // 2, hi)]),
+        np.concatenate([np.full(n // 2, hi), np.full(n - n // 2, lo)]),
+    ]
+    return [np.asarray(f, int) for f in fields]
+
+
+def _worst_genes(cfg):
+    """Genes that make every pixel pair violate with the larger penalty weight, if the limit allows."""
+    n, m = cfg.n_genes, cfg.spacing
+    step = m if cfg.w3 >= cfg.w2 else 2 * m  # D = -m: duplicates; D = -2m: out of order
+    genes = cfg.disp_max - step * np.arange(n)
+    return genes if genes.min() >= cfg.disp_min else None
+
+
+if cocotb:
+
+    @cocotb.test(timeout_time=200, timeout_unit="ms")
+    async def check_random_lines(dut):
+        """Random lines, random citizens back to back; II and latency measured."""
+        tb = FitnessTB(dut)
+        await tb.start()
+        top = tb.cfg.max_pixel
+        for _ in range(env_json("FITNESS_RANDOM_LINES", 2)):
+            il = tb.rng.integers(0, top + 1, tb.cfg.width)
+            ir = tb.rng.integers(0, top + 1, tb.cfg.width)
+            await tb.load(il, ir)
+            cits = _thresholds(tb.rng, tb, _random_genes(tb.rng, tb.cfg, env_json("FITNESS_CITIZENS", 6)))
+            tb._call_sent = tb.sent
+            await tb.run(cits)
+        assert tb.intervals and set(tb.intervals) == {tb.ii}, f"II measured {sorted(set(tb.intervals))}"
+        assert set(tb.latencies) == {tb.depth}, f"latency measured {sorted(set(tb.latencies))}"
+        assert set(tb.seg_offsets) == {tb.depth}, f"segment offsets measured {sorted(set(tb.seg_offsets))}"
+        dut._log.info(f"measured II {tb.ii} over {len(tb.intervals)} back-to-back pairs, latency "
+                      f"{tb.depth} over {len(tb.latencies)} citizens, segment offset {tb.depth}")
+
+    @cocotb.test(timeout_time=200, timeout_unit="ms")
+    async def check_motorcycle(dut):
+        """Real scan lines of the motorcycle pair: the exact optimum, perturbed optima, random citizens."""
+        from golden.dp import solve
+        from golden.frame import matcher_lines
+        from golden.io import demo_pair
+
+        tb = FitnessTB(dut)
+        await tb.start()
+        cfg = tb.cfg
+        left, right, _, _ = demo_pair(cfg)
+        il_all, ir_all = matcher_lines(left, right, cfg)
+        for row in env_json("FITNESS_ROWS", [0.3, 0.6]):
+            y = int(row * (cfg.height - 1))
+            il, ir = il_all[y].astype(int), ir_all[y].astype(int)
+            await tb.load(il, ir)
+            opt, opt_cost = solve(il, ir, cfg)
+            assert int(tb.expected(opt).sum()) == opt_cost, "golden: DP optimum disagrees with evaluate"
+            genes = [opt]
+            for _ in range(3):
+                g = opt.astype(int) + tb.rng.integers(-2, 3, cfg.n_genes) * (tb.rng.random(cfg.n_genes) < 0.3)
+                genes.append(np.clip(g, cfg.disp_min, cfg.disp_max))
+            genes += list(_random_genes(tb.rng, cfg, 2))
+            cits = [(opt, opt_cost), (opt, opt_cost - 1)] + _thresholds(tb.rng, tb, genes)
+            tb._call_sent = tb.sent
+            await tb.run(cits)
+        assert 0 in tb.goods and 1 in tb.goods, "both good and bad citizens must occur"
+
+    @cocotb.test(timeout_time=200, timeout_unit="ms")
+    async def check_extremes(dut):
+        """Limits of the disparity range, positions past both line ends, ordering and uniqueness
+        fields, on random lines and on lines that differ by the maximum at every pixel."""
+        tb = FitnessTB(dut)
+        await tb.start()
+        cfg = tb.cfg
+        top = cfg.max_pixel
+        fields = _directed_genes(cfg)
+        lines = [(np.full(cfg.width, top), np.zeros(cfg.width, int)),
+                 (tb.rng.integers(0, top + 1, cfg.width), tb.rng.integers(0, top + 1, cfg.width)),
+                 (np.arange(cfg.width) % (top + 1), np.zeros(cfg.width, int) + top // 2)]
+        for il, ir in lines:
+            await tb.load(il, ir)
+            tb._call_sent = tb.sent
+            await tb.run(_thresholds(tb.rng, tb, fields))
+
+    @cocotb.test(timeout_time=200, timeout_unit="ms")
+    async def check_worst_case(dut):
+        """I_l all maximum, I_r all zero and every pair violating: the widths must hold the exact cost."""
+        tb = FitnessTB(dut)
+        await tb.start()
+        cfg = tb.cfg
+        genes = _worst_genes(cfg)
+        if genes is None:
+            genes = np.where(np.arange(cfg.n_genes) % 2 == 0, cfg.disp_max, cfg.disp_min)
+        il, ir = np.full(cfg.width, cfg.max_pixel), np.zeros(cfg.width, int)
+        await tb.load(il, ir)
+        segs = tb.expected(genes)
+        total = int(segs.sum())
+        assert total >= 1 << (cfg.cost_bits - 1), f"worst case {total} leaves the top bit of {cfg.cost_bits} unused"
+        assert int(segs.max()) >= 1 << (cfg.segment_cost_bits - 1), "segment worst case leaves the top bit unused"
+        dut._log.info(f"worst case: total {total} (cost_bits {cfg.cost_bits}, max {cfg.max_cost}), "
+                      f"largest segment {int(segs.max())} (max {cfg.max_segment_cost})")
+        tb._call_sent = tb.sent
+        await tb.run([(genes, total), (genes, total - 1), (genes, (1 << cfg.cost_bits) - 1)] * 2)
+
+    @cocotb.test(timeout_time=200, timeout_unit="ms")
+    async def check_idle_cycles(dut):
+        """Idle cycles (up to 2 II) before half of the citizens, so the pipeline also drains."""
+        tb = FitnessTB(dut)
+        await tb.start()
+        top = tb.cfg.max_pixel
+        il = tb.rng.integers(0, top + 1, tb.cfg.width)
+        ir = tb.rng.integers(0, top + 1, tb.cfg.width)
+        await tb.load(il, ir)
+        tb._call_sent = tb.sent
+        await tb.run(_thresholds(tb.rng, tb, _random_genes(tb.rng, tb.cfg, env_json("FITNESS_CITIZENS", 6) * 2)),
+                     idle=0.5)
+        assert set(tb.latencies) == {tb.depth}
+
+    @cocotb.test(timeout_time=200, timeout_unit="ms", expect_fail=True)
+    async def check_scoreboard_fails(dut):
+        """A deliberately wrong expectation (one segment cost off by one) must fail the check."""
+        tb = FitnessTB(dut)
+        await tb.start()
+        top = tb.cfg.max_pixel
+        il = tb.rng.integers(0, top + 1, tb.cfg.width)
+        ir = tb.rng.integers(0, top + 1, tb.cfg.width)
+        await tb.load(il, ir)
+        tb._call_sent = tb.sent
+        await tb.run(_thresholds(tb.rng, tb, _random_genes(tb.rng, tb.cfg, 3)),
+                     corrupt=(1, tb.cfg.n_genes // 2))
+
+
+# ---- pytest side ----------------------------------------------------------------------------
+#: name: (Config overrides, lanes, depth or None for cfg.fitness_depth or "min", extra knobs)
+CASES = {
+    "paper": (dict(), 20, None, {}),
+    "lanes5": (dict(width=160, lanes=5), 5, None, {}),
+    "spacing2": (dict(width=64, spacing=2, lanes=2), 2, 13, {}),
+    "spacing1": (dict(width=32, spacing=1, lanes=1, w2=300, w3=200), 1, "min", {}),
+    "sad": (dict(match="sad", w1=3, w2=40, w3=25, disp_min=-8, disp_max=23, spacing=10, width=200, lanes=10),
+            10, None, {}),
+}
+
+
+def _case(name):
+    over, lanes, depth, knobs = CASES[name]
+    cfg = dataclasses.replace(Config(), **over)
+    if depth == "min":
+        depth = min_depth(cfg, lanes)
+    return cfg, lanes, cfg.fitness_depth if depth is None else depth, knobs
+
+
+@pytest.mark.parametrize("case", list(CASES))
+@pytest.mark.parametrize("sim", SIMULATORS)
+def test_fitness(sim, case, request):
+    cfg, lanes, depth, knobs = _case(case)
+    dut = FitnessHarness(cfg, lanes=lanes, depth=depth, tag_bits=4)
+    run_block(sim, request, dut, "fitness_harness", "test_fitness", cfg,
+              FITNESS_LANES=lanes, FITNESS_DEPTH=depth, FITNESS_TAG_BITS=4, **knobs)
+
+
+def test_minimum_depth():
+    """The paper configuration needs 9 cycles at 20 lanes; fewer are refused, more are padded."""
+    cfg = Config()
+    assert [min_depth(cfg, k) for k in (20, 10, 5, 4, 2, 1)] == [9, 8, 8, 8, 7, 7]
+    assert Fitness(cfg).depth == 11 and Fitness(cfg).stages["pad"] == 2
+    assert Fitness(cfg, depth=9).stages["pad"] == 0
+    sad = dataclasses.replace(cfg, match="sad", w1=3)
+    assert min_depth(sad, 20) == 9  # no square stage, one w1 x E stage
+
+
+@pytest.mark.parametrize("kwargs, error, message", [
+    (dict(lanes=3), ValueError, "lanes must be a divisor of the spacing 20 (20, 10, 5, 4, 2, 1), not 3"),
+    (dict(lanes=40), ValueError, "lanes must be a divisor of the spacing 20 (20, 10, 5, 4, 2, 1), not 40"),
+    (dict(lanes=True), ValueError, "lanes must be a divisor of the spacing 20 (20, 10, 5, 4, 2, 1), not True"),
+    (dict(lanes="20"), ValueError, "lanes must be a divisor of the spacing 20 (20, 10, 5, 4, 2, 1), not '20'"),
+    (dict(depth=0), ValueError, "depth must be a positive integer, not 0"),
+    (dict(depth=8), ValueError, "depth 8 is too short for 20 lanes: this configuration needs at least 9 "
+                                "pipeline cycles"),
+    (dict(lanes=1, depth=6), ValueError, "depth 6 is too short for 1 lanes: this configuration needs at least 7 "
+                                         "pipeline cycles"),
+    (dict(tag_bits=0), ValueError, "tag_bits must be a positive integer, not 0"),
+])
+def test_parameters_refused(kwargs, error, message):
+    with pytest.raises(error, match=f"^{re.escape(message)}$"):
+        Fitness(Config(), **kwargs)
+
+
+def test_config_type_refused():
+    with pytest.raises(TypeError, match=r"^cfg must be a golden.config.Config, not \{\}$"):
+        Fitness({})
+
+
+def test_ports():
+    """The port names and widths of the generated Verilog, which other blocks wire to."""
+    from sim.hdl import verilog
+
+    cfg = Config()
+    text = verilog(Fitness(cfg), "fitness")
+    ports = dict((name, int(hi) + 1 if hi else 1) for _, hi, name in
+                 re.findall(r"^\s*(input|output)\s+(?:\[(\d+):0\]\s+)?(\w+);", text, re.M))
+    assert ports == {
+        "clk": 1, "rst": 1,
+        "i__valid": 1, "i__ready": 1, "i__payload": cfg.n_genes * cfg.gene_bits + 4,
+        "threshold": cfg.cost_bits,
+        "left__addr": 20 * cfg.x_bits, "left__data": 20 * cfg.pixel_bits,
+        "right__addr": 5, "right__data": 20 * cfg.pixel_bits,
+        "seg__valid": 1, "seg__payload": 4 + 5 + cfg.segment_cost_bits,
+        "total__valid": 1, "total__payload": 4 + cfg.cost_bits + 1,
+    }
+
+
+@pytest.mark.parametrize("lanes", [20, 5, 1])
+def test_lint(lanes, request):
+    """verilator --lint-only -Wall with the project's waivers."""
+    from common import build_dir
+    from sim.hdl import lint, write_verilog
+
+    path = write_verilog(Fitness(Config(), lanes=lanes), "fitness", build_dir(request))
+    res = lint(path, "fitness")
+    assert res.returncode == 0, res.stdout + res.stderr
+
