@@ -309,12 +309,24 @@ class Fitness(wiring.Component):
         m.submodules.lane_table = rom = memory.Memory(shape=rom_layout, depth=len(rom_init), init=rom_init)
         rom_rd = rom.read_port()
         diff_d = Signal(signed(cfg.gene_bits + 1))
-        m.d.comb += [diff_d.eq(d1 - d0), rom_rd.addr.eq(Cat(diff_d[:dbits], cur_phase if per_seg > 1 else Cat()))]
+        m.d.comb += [diff_d.eq(d1 - d0),
+                     rom_rd.addr.eq(Cat(diff_d[:dbits], cur_phase if per_seg > 1 else Cat()))]
 
         pos_bits = _signed_bits(min(0, cfg.disp_min), w - 1 + max(0, cfg.disp_max) + lanes)
         base = Signal(signed(pos_bits), reset_less=True)  # x0 + d_i; Y of lane k = base + t[k]
         m.d.sync += base.eq(cur_x0 + d0)
-        v1, c1 = stage_regs(issue, ctrl0, "s1")
+        v, c = stage_regs(issue, ctrl0, "s1")
+        pen = rom_rd.data.pen  # w2 x O + w3 x U of the block, carried along to the adder tree
+        stage = 1  # the stage whose inputs v, c, pen (and the datapath registers) are
+
+        def advance():
+            """The registers of valid, control and penalty into the next stage."""
+            nonlocal v, c, pen, stage
+            stage += 1
+            p = Signal(pen_bits, name=f"pen{stage}", reset_less=True)
+            m.d.sync += p.eq(pen)
+            pen = p
+            v, c = stage_regs(v, c, f"s{stage}")
 
         # ---- stage 1: Y = x + d(x), clamped to the line, into the address registers -------------
         for k in range(lanes):
@@ -326,44 +338,26 @@ class Fitness(wiring.Component):
             if cfg.disp_min < 0:
                 clamped = Mux(y < 0, 0, clamped)
             m.d.sync += self.left.addr[k].eq(clamped[:cfg.x_bits])
-        m.d.sync += self.right.addr.eq(c1.block)
-        pen = Signal(pen_bits, name="pen2", reset_less=True)
-        m.d.sync += pen.eq(rom_rd.data.pen)
-        v2, c2 = stage_regs(v1, c1, "s2")
+        m.d.sync += self.right.addr.eq(c.block)
+        advance()
 
-        # ---- stage 2: the line memories read -------------------------------------------------
-        pen3 = Signal(pen_bits, name="pen3", reset_less=True)
-        m.d.sync += pen3.eq(pen)
-        v, c = stage_regs(v2, c2, "s3")
-        pen = pen3
-        delay = 4  # the index of the stage the next registers feed
+        # ---- stage 2: the line memories read (their data registers end the stage) -------------
+        advance()
 
         # ---- stage 3: the difference (SAD: its absolute value) -------------------------------
-        terms = []
+        terms = []  # (signal, largest value)
         for k in range(lanes):
             left, right = self.left.data[k], self.right.data[k]
             if cfg.match == "ssd":
                 e = Signal(signed(pb + 1), name=f"diff{k}", reset_less=True)
                 m.d.sync += e.eq(left - right)
-                e_max = cfg.max_pixel
             else:
                 e = Signal(pb, name=f"absdiff{k}", reset_less=True)
                 m.d.sync += e.eq(Mux(left >= right, left - right, right - left))
-                e_max = cfg.max_pixel
-            terms.append((e, e_max))
+            terms.append((e, cfg.max_pixel))
+        advance()
 
-        def carry(name):
-            """Registers of the side signals (penalty, valid, control) alongside a stage."""
-            nonlocal v, c, pen
-            p = Signal(pen_bits, name=f"pen{name}", reset_less=True)
-            m.d.sync += p.eq(pen)
-            pen = p
-            v, c = stage_regs(v, c, f"s{name}")
-
-        carry(delay)
-        delay += 1
-
-        # ---- stage 4 (SSD): the square; the device's DSP48 multipliers ----------------------
+        # ---- stage 4 (SSD): the square, in the device's DSP48 multipliers ---------------------
         if cfg.match == "ssd":
             squared = []
             for k, (e, e_max) in enumerate(terms):
@@ -371,8 +365,7 @@ class Fitness(wiring.Component):
                 m.d.sync += sq.eq(e * e)
                 squared.append((sq, e_max * e_max))
             terms = squared
-            carry(delay)
-            delay += 1
+            advance()
 
         # ---- adder tree, TREE_LEVELS_PER_STAGE levels per stage ------------------------------
         folded = stages["scale"] == 0
@@ -397,12 +390,11 @@ class Fitness(wiring.Component):
                 level += 1
             regs = []
             for j, (sig, mx) in enumerate(terms):
-                r = Signal(max(1, mx.bit_length()), name=f"tree{delay}_{j}", reset_less=True)
+                r = Signal(max(1, mx.bit_length()), name=f"tree{stage}_{j}", reset_less=True)
                 m.d.sync += r.eq(sig)
                 regs.append((r, mx))
             terms = regs
-            carry(delay)
-            delay += 1
+            advance()
         (cost, cost_max), = terms
 
         # ---- w1 x E + penalty when w1 is not a power of two ---------------------------------
@@ -411,8 +403,7 @@ class Fitness(wiring.Component):
             scaled = Signal(cost_max.bit_length(), name="block_cost", reset_less=True)
             m.d.sync += scaled.eq(cost * cfg.w1 + pen)
             cost = scaled
-            carry(delay)
-            delay += 1
+            advance()
         assert cost_max <= lanes * cfg.max_pixel_cost, "block cost bound exceeds the configuration's"
 
         # ---- padding to the configured depth ------------------------------------------------
@@ -420,9 +411,8 @@ class Fitness(wiring.Component):
             r = Signal(cost.shape(), name=f"pad{j}", reset_less=True)
             m.d.sync += r.eq(cost)
             cost = r
-            carry(delay)
-            delay += 1
-        assert delay == self._depth, (delay, self._depth)
+            advance()
+        assert stage == self._depth - 1, (stage, self._depth)
 
         # ---- accumulate: segment cost, total cost and (total - threshold - 1) < 0 -------------
         seg_acc = Signal(cfg.segment_cost_bits, reset_less=True)

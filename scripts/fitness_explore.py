@@ -60,20 +60,12 @@ def synth(component, name: str, workdir: Path, nodsp: bool = False) -> dict:
 
 
 def path_kinds(workdir: Path, name: str) -> dict:
-    """The cell types along the longest path that ``ltp`` reported (LUT/MUXF vs carry chain)."""
-    mapped = (Path(workdir) / f"{name}.mapped.v")
-    ltp = (Path(workdir) / f"{name}.ltp.txt")
-    if not mapped.exists() or not ltp.exists():
-        return {}
-    types = {}
-    for mo in re.finditer(r"^\s*([A-Z][A-Z0-9_]*)\s+(\\\S+|\S+)\s*\(", mapped.read_text(), re.M):
-        types[mo.group(2).lstrip("\\")] = mo.group(1)
-    kinds = {}
-    for mo in re.finditer(r"\(via (\S+)\)", ltp.read_text()):
-        t = types.get(mo.group(1), "?")
-        k = "carry" if t in ("MUXCY", "XORCY") else ("DSP48" if t.startswith("DSP") else
-                                                      ("LUT/MUXF" if t.startswith(("LUT", "MUXF")) else t))
-        kinds[k] = kinds.get(k, 0) + 1
+    """The cells along the longest path ``ltp`` reported: carry-chain cells (MUXCY/XORCY, named
+    after the carry chain they came from) and the rest (LUTs, MUXF, DSP48)."""
+    ltp = Path(workdir) / f"{name}.ltp.txt"
+    kinds = {"carry": 0, "other": 0}
+    for mo in re.finditer(r"\(via (\S+)\)", ltp.read_text() if ltp.exists() else ""):
+        kinds["carry" if mo.group(1).endswith((".muxcy", ".xorcy")) else "other"] += 1
     return kinds
 
 
@@ -87,7 +79,7 @@ class WindowRead(wiring.Component):
         self._span = lanes + cfg.disp_levels - 1
         super().__init__({
             "word": In(data.ArrayLayout(unsigned(cfg.pixel_bits), lanes)),
-            "offset": In(data.ArrayLayout(unsigned(range(cfg.disp_levels)), lanes)),
+            "offset": In(data.ArrayLayout(unsigned((cfg.disp_levels - 1).bit_length()), lanes)),
             "pixel": Out(data.ArrayLayout(unsigned(cfg.pixel_bits), lanes)),
         })
 
@@ -126,7 +118,8 @@ def main(argv=None) -> int:
         if args.lut_squares:
             res = synth(f, "fitness", args.out / f"fitness_l{lanes}_nodsp", nodsp=True)
             res.pop("cells")
-            print(json.dumps({"design": f"fitness lanes={lanes}, squares in LUTs (-nodsp)", **res}), flush=True)
+            name = f"fitness lanes={lanes}, squares in LUTs (-nodsp)"
+            print(json.dumps({"design": name, **res}), flush=True)
     if args.window:
         for lanes in args.lanes:
             wd = args.out / f"window_l{lanes}"

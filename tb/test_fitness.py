@@ -64,8 +64,8 @@ class FitnessHarness(wiring.Component):
         m.submodules.left = left = memory.Memory(shape=unsigned(cfg.pixel_bits), depth=cfg.width, init=[])
         for k in range(lanes):
             wp = left.write_port()
-            m.d.comb += [wp.addr.eq(self.load.payload.addr * lanes + k), wp.data.eq(self.load.payload.left[k]),
-                         wp.en.eq(self.load.valid)]
+            m.d.comb += [wp.addr.eq(self.load.payload.addr * lanes + k),
+                         wp.data.eq(self.load.payload.left[k]), wp.en.eq(self.load.valid)]
         for k in range(lanes):
             rp = left.read_port()
             m.d.comb += [rp.addr.eq(fit.left.addr[k]), fit.left.data[k].eq(rp.data)]
@@ -180,7 +180,8 @@ class FitnessTB:
             else:
                 genes, thr = holding
                 d.i__valid.value = 1
-                d.i__payload.value = pack(self.cit_layout, genes=[int(g) for g in genes], tag=self.sent & mask)
+                d.i__payload.value = pack(self.cit_layout, genes=[int(g) for g in genes],
+                                          tag=self.sent & mask)
                 d.threshold.value = int(thr)
             await ReadOnly()
             t = self.cycle
@@ -216,8 +217,9 @@ class FitnessTB:
                 for f in ("tag", "index", "cost"):
                     assert got[f] == e[f], f"{where}: {f} is {got[f]}, expected {e[f]}"
             elif exp_seg:
-                assert t < exp_seg[0]["cycle"], (f"citizen {exp_seg[0]['citizen']} segment {exp_seg[0]['index']}: "
-                                                 f"no beat in cycle {exp_seg[0]['cycle']}")
+                e = exp_seg[0]
+                assert t < e["cycle"], (f"citizen {e['citizen']} segment {e['index']}: "
+                                        f"no beat in cycle {e['cycle']}")
             if int(d.total__valid.value):
                 got = unpack(self.tot_layout, int(d.total__payload.value))
                 assert exp_tot, f"cycle {t}: total {got} when none was expected"
@@ -230,7 +232,8 @@ class FitnessTB:
                     assert got[f] == e[f], f"{where}: {f} is {got[f]}, expected {e[f]}"
                 self.goods.append(e["good"])
             elif exp_tot:
-                assert t < exp_tot[0]["cycle"], f"citizen {exp_tot[0]['citizen']}: no total in cycle {exp_tot[0]['cycle']}"
+                e = exp_tot[0]
+                assert t < e["cycle"], f"citizen {e['citizen']}: no total in cycle {e['cycle']}"
             await RisingEdge(d.clk)
             self.cycle += 1
 
@@ -362,8 +365,8 @@ if cocotb:
         await tb.load(il, ir)
         segs = tb.expected(genes)
         total = int(segs.sum())
-        assert total >= 1 << (cfg.cost_bits - 1), f"worst case {total} leaves the top bit of {cfg.cost_bits} unused"
-        assert int(segs.max()) >= 1 << (cfg.segment_cost_bits - 1), "segment worst case leaves the top bit unused"
+        assert total >= 1 << (cfg.cost_bits - 1), f"worst case {total} leaves bit {cfg.cost_bits - 1} unused"
+        assert int(segs.max()) >= 1 << (cfg.segment_cost_bits - 1), "segment top bit unused"
         dut._log.info(f"worst case: total {total} (cost_bits {cfg.cost_bits}, max {cfg.max_cost}), "
                       f"largest segment {int(segs.max())} (max {cfg.max_segment_cost})")
         tb._call_sent = tb.sent
@@ -379,8 +382,8 @@ if cocotb:
         ir = tb.rng.integers(0, top + 1, tb.cfg.width)
         await tb.load(il, ir)
         tb._call_sent = tb.sent
-        await tb.run(_thresholds(tb.rng, tb, _random_genes(tb.rng, tb.cfg, env_json("FITNESS_CITIZENS", 6) * 2)),
-                     idle=0.5)
+        genes = _random_genes(tb.rng, tb.cfg, env_json("FITNESS_CITIZENS", 6) * 2)
+        await tb.run(_thresholds(tb.rng, tb, genes), idle=0.5)
         assert set(tb.latencies) == {tb.depth}
 
     @cocotb.test(timeout_time=200, timeout_unit="ms", expect_fail=True)
@@ -436,16 +439,19 @@ def test_minimum_depth():
     assert min_depth(sad, 20) == 9  # no square stage, one w1 x E stage
 
 
+_LANES = "lanes must be a divisor of the spacing 20 (20, 10, 5, 4, 2, 1), not "
+
+
 @pytest.mark.parametrize("kwargs, error, message", [
-    (dict(lanes=3), ValueError, "lanes must be a divisor of the spacing 20 (20, 10, 5, 4, 2, 1), not 3"),
-    (dict(lanes=40), ValueError, "lanes must be a divisor of the spacing 20 (20, 10, 5, 4, 2, 1), not 40"),
-    (dict(lanes=True), ValueError, "lanes must be a divisor of the spacing 20 (20, 10, 5, 4, 2, 1), not True"),
-    (dict(lanes="20"), ValueError, "lanes must be a divisor of the spacing 20 (20, 10, 5, 4, 2, 1), not '20'"),
+    (dict(lanes=3), ValueError, _LANES + "3"),
+    (dict(lanes=40), ValueError, _LANES + "40"),
+    (dict(lanes=True), ValueError, _LANES + "True"),
+    (dict(lanes="20"), ValueError, _LANES + "'20'"),
     (dict(depth=0), ValueError, "depth must be a positive integer, not 0"),
     (dict(depth=8), ValueError, "depth 8 is too short for 20 lanes: this configuration needs at least 9 "
                                 "pipeline cycles"),
-    (dict(lanes=1, depth=6), ValueError, "depth 6 is too short for 1 lanes: this configuration needs at least 7 "
-                                         "pipeline cycles"),
+    (dict(lanes=1, depth=6), ValueError, "depth 6 is too short for 1 lanes: this configuration needs at "
+                                         "least 7 pipeline cycles"),
     (dict(tag_bits=0), ValueError, "tag_bits must be a positive integer, not 0"),
 ])
 def test_parameters_refused(kwargs, error, message):
