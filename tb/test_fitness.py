@@ -288,7 +288,7 @@ def _worst_genes(cfg):
 
 if cocotb:
 
-    @cocotb.test(timeout_time=200, timeout_unit="ms")
+    @cocotb.test(timeout_time=2, timeout_unit="ms")
     async def check_random_lines(dut):
         """Random lines, random citizens back to back; II and latency measured."""
         tb = FitnessTB(dut)
@@ -307,7 +307,7 @@ if cocotb:
         dut._log.info(f"measured II {tb.ii} over {len(tb.intervals)} back-to-back pairs, latency "
                       f"{tb.depth} over {len(tb.latencies)} citizens, segment offset {tb.depth}")
 
-    @cocotb.test(timeout_time=200, timeout_unit="ms")
+    @cocotb.test(timeout_time=2, timeout_unit="ms")
     async def check_motorcycle(dut):
         """Real scan lines of the motorcycle pair: the exact optimum, perturbed optima, random citizens."""
         from golden.dp import solve
@@ -335,7 +335,7 @@ if cocotb:
             await tb.run(cits)
         assert 0 in tb.goods and 1 in tb.goods, "both good and bad citizens must occur"
 
-    @cocotb.test(timeout_time=200, timeout_unit="ms")
+    @cocotb.test(timeout_time=2, timeout_unit="ms")
     async def check_extremes(dut):
         """Limits of the disparity range, positions past both line ends, ordering and uniqueness
         fields, on random lines and on lines that differ by the maximum at every pixel."""
@@ -352,7 +352,7 @@ if cocotb:
             tb._call_sent = tb.sent
             await tb.run(_thresholds(tb.rng, tb, fields))
 
-    @cocotb.test(timeout_time=200, timeout_unit="ms")
+    @cocotb.test(timeout_time=2, timeout_unit="ms")
     async def check_worst_case(dut):
         """I_l all maximum, I_r all zero and every pair violating: the widths must hold the exact cost."""
         tb = FitnessTB(dut)
@@ -372,7 +372,7 @@ if cocotb:
         tb._call_sent = tb.sent
         await tb.run([(genes, total), (genes, total - 1), (genes, (1 << cfg.cost_bits) - 1)] * 2)
 
-    @cocotb.test(timeout_time=200, timeout_unit="ms")
+    @cocotb.test(timeout_time=2, timeout_unit="ms")
     async def check_idle_cycles(dut):
         """Idle cycles (up to 2 II) before half of the citizens, so the pipeline also drains."""
         tb = FitnessTB(dut)
@@ -386,7 +386,32 @@ if cocotb:
         await tb.run(_thresholds(tb.rng, tb, genes), idle=0.5)
         assert set(tb.latencies) == {tb.depth}
 
-    @cocotb.test(timeout_time=200, timeout_unit="ms", expect_fail=True)
+    @cocotb.test(timeout_time=2, timeout_unit="ms")
+    async def check_reset_in_flight(dut):
+        """Reset with citizens in the pipeline: nothing of them comes out, the next ones are exact."""
+        tb = FitnessTB(dut)
+        await tb.start()
+        d, cfg = tb.dut, tb.cfg
+        top = cfg.max_pixel
+        il = tb.rng.integers(0, top + 1, cfg.width)
+        ir = tb.rng.integers(0, top + 1, cfg.width)
+        await tb.load(il, ir)
+        d.i__payload.value = pack(tb.cit_layout, genes=[int(v) for v in _random_genes(tb.rng, cfg)[0]], tag=1)
+        d.i__valid.value = 1
+        for _ in range(tb.ii + tb.depth // 2):  # one citizen accepted, the next one half walked
+            await RisingEdge(d.clk)
+        d.i__valid.value = 0
+        await tb.clock.reset()
+        for j in range(tb.ii + tb.depth + 2):
+            await ReadOnly()
+            assert int(d.i__ready.value), f"cycle {j} after reset: not ready"
+            assert not (int(d.seg__valid.value) or int(d.total__valid.value)), f"output {j} after reset"
+            await RisingEdge(d.clk)
+        tb.cycle = 0
+        tb._call_sent = tb.sent
+        await tb.run(_thresholds(tb.rng, tb, _random_genes(tb.rng, cfg, 3)))
+
+    @cocotb.test(timeout_time=2, timeout_unit="ms", expect_fail=True)
     async def check_scoreboard_fails(dut):
         """A deliberately wrong expectation (one segment cost off by one) must fail the check."""
         tb = FitnessTB(dut)
@@ -420,8 +445,19 @@ def _case(name):
     return cfg, lanes, cfg.fitness_depth if depth is None else depth, knobs
 
 
-@pytest.mark.parametrize("case", list(CASES))
-@pytest.mark.parametrize("sim", SIMULATORS)
+#: Icarus builds in a second and runs every case; a Verilator build takes about 30 s, so the default
+#: suite builds it for the paper configuration and the SAD one, the rest in ``make test-all``.
+VERILATOR_DEFAULT = ("paper", "sad")
+
+
+def _sim_cases():
+    for sim in SIMULATORS:
+        for case in CASES:
+            slow = sim == "verilator" and case not in VERILATOR_DEFAULT
+            yield pytest.param(sim, case, id=f"{sim}-{case}", marks=[pytest.mark.slow] if slow else [])
+
+
+@pytest.mark.parametrize("sim, case", list(_sim_cases()))
 def test_fitness(sim, case, request):
     cfg, lanes, depth, knobs = _case(case)
     dut = FitnessHarness(cfg, lanes=lanes, depth=depth, tag_bits=4)
