@@ -5,9 +5,11 @@ Runs Yosys ``synth_xilinx -family xc4v`` (through :func:`sim.synth.synthesize`) 
 * the :class:`rtl.fitness.Fitness` module for the lane counts asked for;
 * ``--window``: the sliding-window alternative's read network alone (a register window over the
   disparity range, shifted by ``lanes`` pixels a cycle, and one 64-to-1 pixel multiplexer per lane);
-* ``--lut-squares``: the same Fitness with ``-nodsp`` (squares in LUTs instead of DSP48).
+* ``--lut-squares``: the same Fitness with ``-nodsp`` (squares in LUTs instead of DSP48);
+* ``--table-logic``: the lane table (q_r(D) per lane and the block penalty) as LUT logic instead of
+  the block-RAM ROM.
 
-Usage: ``python scripts/fitness_explore.py [--lanes 20 5 1] [--window] [--lut-squares] [--out DIR]``;
+Usage: ``python scripts/fitness_explore.py [--lanes 20 5 1] [--window] [--lut-squares] [--table-logic]``;
 prints one JSON object per design. The numbers in ``docs/fitness.md`` come from this script.
 
 Amaranth names the elements of an array-shaped port ``left__data[0]`` etc.; Yosys's ABC9 step dies
@@ -97,6 +99,38 @@ class WindowRead(wiring.Component):
         return m
 
 
+class TableLogic(wiring.Component):
+    """The lane table of :mod:`rtl.fitness` as combinational logic (what LUTs would cost instead
+    of the block-RAM ROM): t[k] and the block penalty from (phase, D)."""
+
+    def __init__(self, cfg: Config, lanes: int):
+        from rtl.fitness import _lane_tables
+
+        self._dbits, self._t, self._pen = _lane_tables(cfg, lanes)
+        self._cfg, self._lanes = cfg, lanes
+        tw = max(int(abs(self._t).max()).bit_length() + 1, 2)
+        self._tw = tw
+        self._pw = max(1, int(self._pen.max()).bit_length())
+        phases = cfg.spacing // lanes
+        super().__init__({
+            "index": In(self._dbits + max(0, (phases - 1).bit_length())),
+            "t": Out(data.ArrayLayout(unsigned(tw), lanes)),
+            "pen": Out(self._pw),
+        })
+
+    def elaborate(self, platform):
+        m = Module()
+        phases = self._cfg.spacing // self._lanes
+        with m.Switch(self.index):
+            for p in range(phases):
+                for key in range(1 << self._dbits):
+                    with m.Case(key | (p << self._dbits)):
+                        m.d.comb += [self.t[k].eq(int(self._t[p, key, k]) & ((1 << self._tw) - 1))
+                                     for k in range(self._lanes)]
+                        m.d.comb += self.pen.eq(int(self._pen[p, key]))
+        return m
+
+
 def main(argv=None) -> int:
     from rtl.fitness import Fitness
 
@@ -104,6 +138,7 @@ def main(argv=None) -> int:
     ap.add_argument("--lanes", type=int, nargs="*", default=[20])
     ap.add_argument("--window", action="store_true")
     ap.add_argument("--lut-squares", action="store_true")
+    ap.add_argument("--table-logic", action="store_true")
     ap.add_argument("--out", type=Path, default=ROOT / "build" / "fitness_explore")
     args = ap.parse_args(argv)
     cfg = Config()
@@ -127,6 +162,12 @@ def main(argv=None) -> int:
             res["path"] = path_kinds(wd, "window")
             res.pop("cells")
             print(json.dumps({"design": f"sliding-window read network lanes={lanes}", **res}), flush=True)
+    if args.table_logic:
+        for lanes in args.lanes:
+            wd = args.out / f"table_l{lanes}"
+            res = synth(TableLogic(cfg, lanes), "table", wd)
+            res.pop("cells")
+            print(json.dumps({"design": f"lane table as LUT logic lanes={lanes}", **res}), flush=True)
     return 0
 
 

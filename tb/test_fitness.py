@@ -489,7 +489,8 @@ _LANES = "lanes must be a divisor of the spacing 20 (20, 10, 5, 4, 2, 1), not "
     (dict(lanes=1, depth=6), ValueError, "depth 6 is too short for 1 lanes: this configuration needs at "
                                          "least 7 pipeline cycles"),
     (dict(tag_bits=0), ValueError, "tag_bits must be a positive integer, not 0"),
-])
+], ids=["lanes3", "lanes40", "lanes_bool", "lanes_str", "depth0", "depth_short", "depth_short_lanes1",
+        "tag0"])
 def test_parameters_refused(kwargs, error, message):
     with pytest.raises(error, match=f"^{re.escape(message)}$"):
         Fitness(Config(), **kwargs)
