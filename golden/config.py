@@ -242,7 +242,7 @@ class Config:
 #: Named modes, the paper's first and the recommended one second.
 MODES = {
     "paper": dict(),
-    "segment": dict(algorithm="segment", init_sweep=True, seed_prev_line=True, stall_generations=0),
+    "segment": dict(algorithm="segment", init_sweep=True, seed_prev_line=True, stall_generations=4),
 }
 
 

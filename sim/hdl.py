@@ -16,6 +16,7 @@ import json
 import os
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 from amaranth.back import verilog as amaranth_verilog
@@ -44,6 +45,10 @@ LINT_WAIVERS = {
     "DECLFILENAME": "Amaranth writes a design and all its elaboratable submodules (e.g. the FIFO inside the "
                     "random source) into one file, one Verilog module each, named <top>.<submodule>; only "
                     "the top module can match the file's name.",
+    "CASEINCOMPLETE": "An Amaranth assignment to an element chosen by a signal (an Array entry, "
+                      "bit_select) becomes in Yosys's Verilog a case over the index with only the "
+                      "matching arms; the target is first given its old value, so an unmatched index "
+                      "keeps it (no latch is inferred).",
 }
 
 
@@ -114,7 +119,9 @@ def run_cocotb(sim: str, component, toplevel: str, test_module: str, build_dir: 
                  timescale=("1ns", "1ps"), waves=waves, build_args=build_args,
                  log_file=build_dir / "build.log")
     test_env = {k: (v if isinstance(v, str) else json.dumps(v)) for k, v in (extra_env or {}).items()}
-    test_env.setdefault("PYTHONPATH", f"{ROOT}{os.pathsep}{ROOT / 'tb'}")
+    for path in (str(ROOT / "tb"), str(ROOT)):  # the runner hands sys.path to the simulator
+        if path not in sys.path:
+            sys.path.insert(0, path)
     try:
         results = runner.test(test_module=test_module, hdl_toplevel=toplevel, build_dir=build_dir,
                               test_dir=build_dir, extra_env=test_env, waves=waves, testcase=testcase,

@@ -1,0 +1,363 @@
+"""LineEngine (rtl/line_engine.py) against golden.ga.match_lines, line by line, on Verilator and Icarus.
+
+The harness around the engine holds the host's random generator in hardware (sim/host_model.py)
+and two small memories that record every citizen's cost and the output beats, so Python only loads
+a line, starts it and waits for ``done``; it then reads the records and compares them with the
+golden model. On a mismatch the message names the first generation and citizen whose cost differs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+
+import numpy as np
+import pytest
+from amaranth.hdl import Module, Signal, unsigned
+from amaranth.lib import memory, wiring
+from amaranth.lib.wiring import In, Out
+
+from common import Clocked, env_config, env_json, env_seed, pack, run_block
+from golden.config import Config, preset
+from golden.fitness import total
+from golden.ga import match_lines
+
+TRACE_DEPTH = 2048
+
+try:
+    import cocotb
+    from cocotb.triggers import FallingEdge, ReadOnly, RisingEdge, SimTimeoutError, with_timeout
+except ImportError:  # pragma: no cover
+    cocotb = None
+
+
+def harness(cfg: Config):
+    from rtl.common import strobe
+    from rtl.line_engine import LineEngine, disparity_layout
+    from rtl.operators import citizen_layout
+    from rtl.smoother import pixel_layout
+    from sim.host_model import HostRandom
+
+    beats = cfg.width // cfg.lanes
+
+    class EngineHarness(wiring.Component):
+        def __init__(self):
+            super().__init__({
+                "start": In(1), "seeded": In(1), "seed": In(32), "line": In(16), "gap": In(8),
+                "rnd_enable": In(1),
+                "left_pixels": In(strobe(pixel_layout(cfg))),
+                "right_pixels": In(strobe(pixel_layout(cfg))),
+                "busy": Out(1), "done": Out(1), "generations": Out(range(cfg.generations + 1)),
+                "best_cost": Out(cfg.cost_bits), "best": Out(citizen_layout(cfg)), "cycles": Out(32),
+                "draws": Out(32), "written": Out(32),
+                "trace_count": Out(16), "trace_addr": In(range(TRACE_DEPTH)),
+                "trace_data": Out(cfg.cost_bits),
+                "disp_count": Out(16), "disp_addr": In(range(beats)), "disp_data": Out(disparity_layout(cfg)),
+                "onehot_ok": Out(1),
+            })
+
+        def elaborate(self, platform):
+            m = Module()
+            m.submodules.engine = eng = LineEngine(cfg)
+            m.submodules.host = host = HostRandom()
+            wiring.connect(m, host.o, eng.rnd)
+            wiring.connect(m, wiring.flipped(self.left_pixels), eng.left_pixels)
+            wiring.connect(m, wiring.flipped(self.right_pixels), eng.right_pixels)
+            m.d.comb += [
+                host.seed.eq(self.seed), host.line.eq(self.line), host.go.eq(self.start),
+                host.gap.eq(self.gap), host.enable.eq(self.rnd_enable), self.written.eq(host.written),
+                eng.start.eq(self.start), eng.seeded.eq(self.seeded),
+                self.busy.eq(eng.busy), self.done.eq(eng.done), self.generations.eq(eng.generations),
+                self.best_cost.eq(eng.best_cost), self.best.eq(eng.best), self.cycles.eq(eng.cycles),
+                self.draws.eq(eng.draws),
+            ]
+            # every cycle: exactly one state bit
+            bits = eng.state.as_value()
+            m.d.comb += self.onehot_ok.eq((bits != 0) & ((bits & (bits - 1)) == 0))
+            m.submodules.trace = trace = memory.Memory(shape=unsigned(cfg.cost_bits), depth=TRACE_DEPTH,
+                                                       init=[])
+            tw, tr = trace.write_port(), trace.read_port(domain="comb")
+            count = Signal(16)
+            m.d.comb += [tw.addr.eq(count), tw.data.eq(eng.evaluated.payload), tw.en.eq(eng.evaluated.valid),
+                         tr.addr.eq(self.trace_addr), self.trace_data.eq(tr.data), self.trace_count.eq(count)]
+            m.submodules.out = out = memory.Memory(shape=disparity_layout(cfg), depth=beats, init=[])
+            ow, orr = out.write_port(), out.read_port(domain="comb")
+            dcount = Signal(16)
+            m.d.comb += [ow.addr.eq(dcount), ow.data.eq(eng.disp.payload), ow.en.eq(eng.disp.valid),
+                         orr.addr.eq(self.disp_addr), self.disp_data.eq(orr.data), self.disp_count.eq(dcount)]
+            with m.If(self.start):
+                m.d.sync += [count.eq(0), dcount.eq(0)]
+            with m.Else():
+                with m.If(eng.evaluated.valid):
+                    m.d.sync += count.eq(count + 1)
+                with m.If(eng.disp.valid):
+                    m.d.sync += dcount.eq(dcount + 1)
+            return m
+
+    return EngineHarness()
+
+
+# ---- golden side ------------------------------------------------------------------------------
+def demo_lines(cfg):
+    """Smoothed camera lines of the motorcycle pair (left, right) and the matcher's (I_l, I_r)."""
+    from golden.frame import matcher_lines
+    from golden.io import demo_pair
+    from golden.smoother import smooth
+
+    left, right, _, _ = demo_pair(cfg)
+    il, ir = matcher_lines(left, right, cfg)
+    return smooth(left, cfg.pixel_bits), smooth(right, cfg.pixel_bits), il, ir
+
+
+def expected_trace(res, k, il, ir, cfg) -> tuple[list, list]:
+    """Golden costs in the order the engine evaluates citizens, and a (generation, citizen) label each."""
+    costs, where = [], []
+    gens = int(res.generations[k])
+    if cfg.algorithm == "paper":
+        for g in range(gens):
+            for c in range(cfg.population):
+                costs.append(int(res.citizen_costs[k, g, c]))
+                where.append(f"generation {g}, citizen {c}")
+        return costs, where
+    if cfg.init_sweep:
+        levels = np.arange(cfg.disp_min, cfg.disp_max + 1, cfg.sweep_step)
+        sweep = np.broadcast_to(levels[None, :, None], (1, len(levels), cfg.n_genes))
+        for v, cost in zip(levels, total(il[None], ir[None], sweep, cfg)[0]):
+            costs.append(int(cost))
+            where.append(f"sweep level {v}")
+    base = res.history[k, 0] if gens else res.cost[k]
+    costs.append(int(res.citizen_costs[k, 0, 0]) if gens else int(base))
+    where.append("the elite before generation 0")
+    for g in range(gens):
+        for c in range(1, cfg.population):
+            costs.append(int(res.citizen_costs[k, g, c]))
+            where.append(f"generation {g}, mutant {c - 1}")
+    return costs, where
+
+
+# ---- cocotb side ------------------------------------------------------------------------------
+async def load_line(dut, cfg, left_line, right_line):
+    from rtl.smoother import pixel_layout
+
+    lay = pixel_layout(cfg)
+    w = cfg.width
+    for x in range(w):
+        await FallingEdge(dut.clk)
+        for port, line in ((dut.left_pixels__payload, left_line), (dut.right_pixels__payload, right_line)):
+            port.value = pack(lay, pixel=int(line[x]), first=int(x == 0), last=int(x == w - 1))
+        dut.left_pixels__valid.value = 1
+        dut.right_pixels__valid.value = 1
+    await FallingEdge(dut.clk)
+    dut.left_pixels__valid.value = 0
+    dut.right_pixels__valid.value = 0
+
+
+async def run_line(dut, cfg, y, seeded, frame_seed, limit):
+    await FallingEdge(dut.clk)
+    dut.seed.value = frame_seed
+    dut.line.value = int(y)
+    dut.seeded.value = int(seeded)
+    dut.start.value = 1
+    await FallingEdge(dut.clk)
+    dut.start.value = 0
+    try:  # Python sleeps until done: no wake-up per clock cycle
+        await with_timeout(RisingEdge(dut.done), limit * 10, "ns")
+    except SimTimeoutError:
+        raise AssertionError(f"line {y}: not done within {limit} cycles") from None
+    await RisingEdge(dut.clk)
+
+
+async def read_results(dut, cfg):
+    from rtl.line_engine import disparity_layout
+
+    await FallingEdge(dut.clk)
+    n = int(dut.trace_count.value)
+    trace = []
+    for a in range(min(n, TRACE_DEPTH)):
+        dut.trace_addr.value = a
+        await ReadOnly()
+        trace.append(int(dut.trace_data.value))
+        await FallingEdge(dut.clk)
+    lay = disparity_layout(cfg)
+    w = cfg.disparity_bits
+    disp = []
+    for a in range(int(dut.disp_count.value)):
+        dut.disp_addr.value = a
+        await ReadOnly()
+        bits = int(dut.disp_data.value)
+        for r in range(cfg.lanes):
+            v = (bits >> (r * w)) & ((1 << w) - 1)
+            disp.append(v - (1 << w) if v >> (w - 1) else v)
+        await FallingEdge(dut.clk)
+    del lay
+    gw = cfg.gene_bits
+    bits = int(dut.best.value)
+    genes = [((bits >> (g * gw)) & ((1 << gw) - 1)) for g in range(cfg.n_genes)]
+    genes = [v - (1 << gw) if v >> (gw - 1) else v for v in genes]
+    return {"trace": trace, "count": n, "disp": disp, "genes": genes,
+            "generations": int(dut.generations.value), "best_cost": int(dut.best_cost.value),
+            "cycles": int(dut.cycles.value), "draws": int(dut.draws.value)}
+
+
+def compare(y, got, res, k, il, ir, cfg, corrupt=False):
+    """Raise AssertionError naming the first divergence between the engine and the golden model."""
+    costs, where = expected_trace(res, k, il, ir, cfg)
+    if corrupt:
+        costs = list(costs)
+        costs[len(costs) // 2] += 1
+    for a, (g, e) in enumerate(zip(got["trace"], costs)):
+        if g != e:
+            raise AssertionError(f"line {y}: first divergence at {where[a]} (evaluation {a}): "
+                                 f"RTL cost {g}, golden {e}")
+    if got["count"] != len(costs):
+        raise AssertionError(f"line {y}: RTL evaluated {got['count']} citizens, golden {len(costs)}")
+    checks = [("generations", got["generations"], int(res.generations[k])),
+              ("best cost", got["best_cost"], int(res.cost[k])),
+              ("random draws", got["draws"], int(res.bytes_consumed[k]) - 4),
+              ("best genes", got["genes"], res.genes[k].astype(int).tolist()),
+              ("disparity", got["disp"], res.disparity[k].astype(int).tolist())]
+    for name, g, e in checks:
+        if g != e:
+            if isinstance(g, list) and len(g) == len(e):
+                x = next(i for i in range(len(g)) if g[i] != e[i])
+                raise AssertionError(f"line {y}: {name} differ first at {x}: RTL {g[x]}, golden {e[x]}")
+            raise AssertionError(f"line {y}: {name}: RTL {g}, golden {e}")
+
+
+async def setup(dut):
+    tb = Clocked(dut)
+    for name in ("start", "seeded", "seed", "line", "gap", "left_pixels__valid", "right_pixels__valid"):
+        getattr(dut, name).value = 0
+    dut.rnd_enable.value = 1
+    await tb.reset()
+    return tb
+
+
+async def run_lines(dut, ys, seeded_first=False, gap=0, corrupt=False, reload=True):
+    """Match lines ``ys`` in order (a segment chain seeds each from the one before); check each."""
+    cfg = env_config()
+    frame_seed = env_seed()
+    sl, sr, il, ir = demo_lines(cfg)
+    dut.gap.value = gap
+    prev = None
+    stats = []
+    for j, y in enumerate(ys):
+        seeded = cfg.algorithm == "segment" and cfg.seed_prev_line and (j > 0 or seeded_first)
+        res = match_lines(il[y:y + 1], ir[y:y + 1], cfg, frame_seed, [y],
+                          seeds=prev, seeded=np.array([seeded]))
+        if reload:
+            await load_line(dut, cfg, sl[y], sr[y])
+        await run_line(dut, cfg, y, seeded, frame_seed, limit=400_000 * (gap + 1))
+        got = await read_results(dut, cfg)
+        compare(y, got, res, 0, il[y], ir[y], cfg, corrupt=corrupt and j == len(ys) - 1)
+        prev = res.genes.astype(np.int16)
+        stats.append({"line": int(y), "cycles": got["cycles"], "generations": got["generations"]})
+        dut._log.info(f"line {y}: {got['cycles']} cycles, {got['generations']} generations, "
+                      f"cost {got['best_cost']}: bit-exact")
+    return stats
+
+
+if cocotb:
+
+    @cocotb.test(timeout_time=60, timeout_unit="sec")
+    async def check_real_lines(dut):
+        """Real scan lines of the motorcycle pair, in order; every citizen's cost, the result and the
+        disparity equal the golden model's. Exactly one control state bit is set throughout."""
+        await setup(dut)
+        ys = env_json("ENGINE_LINES")
+        stats = await run_lines(dut, ys)
+        out = os.environ.get("ENGINE_STATS")
+        if out:
+            with open(out, "w") as f:
+                json.dump(stats, f)
+
+    @cocotb.test(timeout_time=60, timeout_unit="sec")
+    async def check_fifo_runs_empty(dut):
+        """The host writes one byte every 6 cycles: the FIFO runs empty, the engine stalls and the
+        result is unchanged."""
+        await setup(dut)
+        await run_lines(dut, env_json("ENGINE_LINES")[:1], gap=5)
+
+    @cocotb.test(timeout_time=60, timeout_unit="sec")
+    async def check_reset_mid_line(dut):
+        """Reset in the middle of a line, then the same line again from the start: exact."""
+        tb = await setup(dut)
+        cfg = env_config()
+        sl, sr, il, ir = demo_lines(cfg)
+        y = env_json("ENGINE_LINES")[0]
+        await load_line(dut, cfg, sl[y], sr[y])
+        await FallingEdge(dut.clk)
+        dut.start.value = 1
+        await FallingEdge(dut.clk)
+        dut.start.value = 0
+        for _ in range(3000):
+            await RisingEdge(dut.clk)
+        await tb.reset()
+        await ReadOnly()
+        assert not int(dut.busy.value), "busy after reset"
+        await run_lines(dut, [y], reload=False)
+
+    @cocotb.test(timeout_time=60, timeout_unit="sec", expect_fail=True)
+    async def check_checker_fails(dut):
+        """A deliberately wrong golden cost must make the comparison fail."""
+        await setup(dut)
+        await run_lines(dut, env_json("ENGINE_LINES")[:1], corrupt=True)
+
+    @cocotb.test(timeout_time=60, timeout_unit="sec")
+    async def check_one_hot_every_cycle(dut):
+        """Watch the control state on every cycle of a whole line: exactly one bit set."""
+        await setup(dut)
+        cfg = env_config()
+        sl, sr, il, ir = demo_lines(cfg)
+        y = env_json("ENGINE_LINES")[0]
+        await load_line(dut, cfg, sl[y], sr[y])
+
+        async def watch():
+            while True:
+                await RisingEdge(dut.clk)
+                await ReadOnly()
+                assert int(dut.onehot_ok.value), "control state not one-hot"
+
+        w = cocotb.start_soon(watch())
+        await run_line(dut, cfg, y, False, env_seed(), 400_000)
+        w.cancel()
+
+
+# ---- pytest side ------------------------------------------------------------------------------
+STATS = {}
+
+
+def engine_cfg(name: str) -> Config:
+    if name == "stop":  # a line that stops early at the threshold (the segment sweep's exact match)
+        return dataclasses.replace(preset("paper"), mode="custom", stop_cost_per_pixel=2000)
+    return preset(name)
+
+
+CASES = [
+    # (simulator, configuration, lines): 20 real lines per mode on Verilator; Icarus, about 100x
+    # slower, runs a few lines per mode here and 20 in the slow suite (test_line_engine_icarus_20)
+    ("verilator", "paper", list(range(10, 480, 24))),
+    ("verilator", "segment", list(range(200, 220))),
+    ("verilator", "stop", [100, 300]),
+    ("icarus", "paper", [250]),
+    ("icarus", "segment", [300, 301, 302]),
+]
+
+
+@pytest.mark.parametrize("sim,cfg_name,lines", CASES, ids=[f"{c[1]}-{c[0]}" for c in CASES])
+def test_line_engine(sim, cfg_name, lines, request, tmp_path):
+    cfg = engine_cfg(cfg_name)
+    stats = tmp_path / "stats.json"
+    run_block(sim, request, harness(cfg), "engine_harness", "test_line_engine", cfg,
+              ENGINE_LINES=lines, ENGINE_STATS=str(stats))
+    print(stats.read_text())
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("cfg_name", ["paper", "segment"])
+def test_line_engine_icarus_20(cfg_name, request, tmp_path):
+    cfg = preset(cfg_name)
+    lines = list(range(10, 480, 24)) if cfg_name == "paper" else list(range(200, 220))
+    run_block("icarus", request, harness(cfg), "engine_harness", "test_line_engine", cfg,
+              testcase="check_real_lines", ENGINE_LINES=lines, ENGINE_STATS=str(tmp_path / "s.json"))
