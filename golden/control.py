@@ -26,7 +26,7 @@ Conditions are computed by the datapath (``rtl/line_engine.py``):
 
 from __future__ import annotations
 
-__all__ = ["STATES", "CONDITIONS", "TRANSITIONS", "next_state", "expected_path"]
+__all__ = ["STATES", "CONDITIONS", "TRANSITIONS", "next_state", "exit_conditions", "expected_path"]
 
 STATES = (
     "IDLE",      # wait for a line
@@ -88,13 +88,34 @@ def next_state(state: str, values: dict) -> str:
     return state
 
 
-def expected_path(result, k: int, cfg) -> list:
+def exit_conditions(state: str, target: str, constants: dict) -> dict:
+    """Condition values that take ``state`` to ``target``: the first exit to ``target`` whose
+    literals can hold with ``constants`` (``paper``, ``sweep``) while every earlier exit fails."""
+    for condition, t in TRANSITIONS[state]:
+        if t != target:
+            continue
+        values = {c: False for c in CONDITIONS}
+        values.update(constants)
+        ok = True
+        for lit in condition.split():
+            name = lit.lstrip("!")
+            want = not lit.startswith("!")
+            if name in constants and constants[name] != want:
+                ok = False
+            values[name] = want if name not in constants else constants[name]
+        if ok and next_state(state, values) == target:
+            return values
+    raise ValueError(f"no exit from {state} to {target} with {constants}")
+
+
+def expected_path(result, k: int, cfg, collapse: bool = True) -> list:
     """The sequence of major states the engine passes through for row k of a golden LineResults.
 
     Paper GA: CREATE, then per generation EVAL WAIT CHECK, and for each bad citizen the operator
     the golden trace shows (crossover, mutation or insertion); segment GA: SWEEP or BASECREATE, BASE,
     then MUTANTS WAIT UPDATE per generation; OUT at the end. Self-loops collapse (a state appears once
-    per visit, so consecutive good citizens make one SELECT).
+    per visit, so consecutive good citizens make one SELECT) unless ``collapse`` is false, when
+    SELECT appears once per visited citizen.
     """
     from .rng import RND100, RND256
 
@@ -138,4 +159,6 @@ def expected_path(result, k: int, cfg) -> list:
         for _ in range(int(result.generations[k])):
             path += ["MUTANTS", "WAIT", "UPDATE"]
     path.append("OUT")
+    if not collapse:
+        return ["IDLE"] + path + ["IDLE"]
     return [s for i, s in enumerate(path) if i == 0 or s != path[i - 1]]
