@@ -29,7 +29,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from amaranth.hdl import Module, Signal, unsigned  # noqa: E402
+from amaranth.hdl import Array, Module, Signal, unsigned  # noqa: E402
 from amaranth.lib import data, wiring  # noqa: E402
 from amaranth.lib.wiring import In, Out  # noqa: E402
 
@@ -91,11 +91,8 @@ class WindowRead(wiring.Component):
         win = [Signal(cfg.pixel_bits, name=f"win{j}") for j in range(self._span + lanes)]
         m.d.sync += [win[j].eq(win[j + lanes]) for j in range(self._span)]
         m.d.sync += [win[self._span + k].eq(self.word[k]) for k in range(lanes)]
-        for k in range(lanes):
-            with m.Switch(self.offset[k]):
-                for o in range(cfg.disp_levels):
-                    with m.Case(o):
-                        m.d.sync += self.pixel[k].eq(win[k + o])
+        for k in range(lanes):  # a multiplexer tree ($shiftx), the cheapest form Yosys maps
+            m.d.sync += self.pixel[k].eq(Array(win[k:k + cfg.disp_levels])[self.offset[k]])
         return m
 
 
