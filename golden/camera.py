@@ -1,0 +1,179 @@
+"""The glasses' stereo camera: disparity to metres, and the ground plane seen from a known height.
+
+A rectified pair, both cameras pitched down by the same angle, the baseline horizontal. Image
+coordinates: column ``u`` to the right, row ``v`` down, principal point at the image centre. World
+coordinates relative to the rig: ``x`` to the right, ``forward`` along the walking direction
+(horizontal), ``height`` above the floor the walker stands on.
+
+Defaults (a 640x480 imager on a glasses frame, the matcher's 0..63 px disparity range):
+
+======================  ========  ===============================================================
+focal length            500 px    a 65 degree horizontal field of view; the figure the matcher's
+                                  configuration assumes (``golden.config``)
+baseline                0.06 m    the two cameras 6 cm apart on the frame
+camera height           1.60 m    eye height of a standing adult
+horizon row             120       the row the horizontal at infinity falls on: the cameras look
+                                  atan((240 - 120) / 500) = 13.5 degrees down, a walker's relaxed
+                                  gaze; the floor is in view from 1.97 m ahead
+======================  ========  ===============================================================
+
+With these, disparity ``d`` px is ``f * B / d = 30 / d`` m along the optical axis (63 px: 0.48 m,
+1 px: 30 m), and the floor at row ``v`` has disparity ``B * cos(pitch) / H * (v - horizon)``,
+a straight line in ``v`` that is zero at the horizon and does not depend on the column.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["Camera", "CameraError", "DEFAULT"]
+
+
+class CameraError(ValueError):
+    """A camera parameter is impossible (negative focal length, horizon outside reason, ...)."""
+
+
+@dataclass(frozen=True)
+class Camera:
+    """Pinhole stereo rig on the walker's head.
+
+    Parameters
+    ----------
+    focal_px : focal length in pixels (> 0).
+    baseline_m : distance between the two cameras' centres in metres (> 0).
+    height_m : height of the cameras above the floor in metres (> 0).
+    horizon_row : image row of the horizon; less than ``cy`` when the cameras look down. Any
+        finite row is accepted as long as the pitch it implies lies within +-60 degrees.
+    width, height : image size in pixels; the principal point is ``((width - 1) / 2, (height - 1) / 2)``.
+    """
+
+    focal_px: float = 500.0
+    baseline_m: float = 0.06
+    height_m: float = 1.60
+    horizon_row: float = 120.0
+    width: int = 640
+    height: int = 480
+
+    def __post_init__(self):
+        def check(ok, msg):
+            if not ok:
+                raise CameraError(msg)
+
+        for name in ("focal_px", "baseline_m", "height_m", "horizon_row"):
+            v = getattr(self, name)
+            check(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v),
+                  f"{name} must be a finite number, not {v!r}")
+        check(self.focal_px > 0, f"focal length must be positive, not {self.focal_px!r} px")
+        check(self.baseline_m > 0, f"baseline must be positive, not {self.baseline_m!r} m")
+        check(0 < self.height_m < 10, f"camera height must be 0..10 m, not {self.height_m!r} m")
+        for name in ("width", "height"):
+            v = getattr(self, name)
+            check(isinstance(v, int) and not isinstance(v, bool) and v > 0,
+                  f"image {name} must be a positive integer, not {v!r}")
+        check(abs(self.pitch_deg) <= 60,
+              f"horizon row {self.horizon_row!r} implies a pitch of {self.pitch_deg:.0f} degrees "
+              "(beyond +-60)")
+
+    # ---- derived -------------------------------------------------------------------------------
+    @property
+    def cx(self) -> float:
+        return (self.width - 1) / 2.0
+
+    @property
+    def cy(self) -> float:
+        return (self.height - 1) / 2.0
+
+    @property
+    def pitch(self) -> float:
+        """Downward pitch of the optical axis in radians (positive: looking down)."""
+        return math.atan2(self.cy - self.horizon_row, self.focal_px)
+
+    @property
+    def pitch_deg(self) -> float:
+        return math.degrees(self.pitch)
+
+    @property
+    def fb(self) -> float:
+        """focal length x baseline (px m): depth along the optical axis is ``fb / d``."""
+        return self.focal_px * self.baseline_m
+
+    def scaled(self, width: int, height: int) -> Camera:
+        """The same rig seen through an image resized to ``width`` x ``height``."""
+        sx = width / self.width
+        sy = height / self.height
+        horizon = (self.horizon_row + 0.5) * sy - 0.5
+        return dataclasses.replace(self, focal_px=self.focal_px * sx, horizon_row=horizon,
+                                   width=width, height=height)
+
+    def describe(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["pitch_deg"] = round(self.pitch_deg, 3)
+        d["nearest_floor_m"] = round(self.floor_distance(self.height - 1), 3)
+        return d
+
+    # ---- geometry ------------------------------------------------------------------------------
+    def depth(self, disparity):
+        """Depth along the optical axis (m) of a disparity (px); inf where d <= 0, NaN stays NaN."""
+        d = np.asarray(disparity, dtype=np.float64)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(d > 0, self.fb / np.where(d > 0, d, 1.0), np.where(np.isnan(d), np.nan, np.inf))
+
+    def disparity_of_depth(self, depth):
+        return self.fb / np.asarray(depth, dtype=np.float64)
+
+    def points(self, disparity, rows=None, cols=None):
+        """(x, forward, height) in metres of every pixel of a disparity map.
+
+        ``rows`` are the image rows of the map's rows (default 0 .. H-1), ``cols`` its columns. The
+        map is on the left camera's grid; ``x`` is measured from the middle of the rig.
+        """
+        d = np.asarray(disparity, dtype=np.float64)
+        rows = np.arange(d.shape[0]) if rows is None else np.asarray(rows, dtype=np.float64)
+        cols = np.arange(d.shape[1]) if cols is None else np.asarray(cols, dtype=np.float64)
+        z = self.depth(d)
+        ry = ((rows - self.cy) / self.focal_px)[:, None]
+        rx = ((cols - self.cx) / self.focal_px)[None, :]
+        c, s = math.cos(self.pitch), math.sin(self.pitch)
+        with np.errstate(invalid="ignore"):
+            x = z * rx - self.baseline_m / 2.0
+            down = z * (ry * c + s)
+            forward = z * (c - ry * s)
+        return x, forward, self.height_m - down
+
+    def floor_disparity(self, rows):
+        """Disparity (px) of a flat floor at ``height_m`` below the cameras; <= 0 above the horizon."""
+        v = np.asarray(rows, dtype=np.float64)
+        return self.baseline_m * math.cos(self.pitch) / self.height_m * (v - self.horizon_row)
+
+    def floor_distance(self, rows):
+        """Forward distance (m) of the floor seen at ``rows``; inf at and above the horizon."""
+        v = np.asarray(rows, dtype=np.float64)
+        ry = (v - self.cy) / self.focal_px
+        c, s = math.cos(self.pitch), math.sin(self.pitch)
+        g = ry * c + s
+        with np.errstate(divide="ignore", invalid="ignore"):
+            out = np.where(g > 1e-9, self.height_m * (c - ry * s) / np.where(g > 1e-9, g, 1.0), np.inf)
+        return float(out) if out.ndim == 0 else out
+
+    def bearing_deg(self, x, forward):
+        """Bearing in degrees of a point (positive: to the right of the walking direction)."""
+        return np.degrees(np.arctan2(x, forward))
+
+    def project(self, x, forward, height):
+        """(column, row, disparity) of world points on the left camera's grid (inverse of points)."""
+        x = np.asarray(x, dtype=np.float64) + self.baseline_m / 2.0
+        down = self.height_m - np.asarray(height, dtype=np.float64)
+        fwd = np.asarray(forward, dtype=np.float64)
+        c, s = math.cos(self.pitch), math.sin(self.pitch)
+        zc = fwd * c + down * s
+        yc = down * c - fwd * s
+        u = self.cx + self.focal_px * x / zc
+        v = self.cy + self.focal_px * yc / zc
+        return u, v, self.fb / zc
+
+
+DEFAULT = Camera()

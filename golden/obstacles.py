@@ -1,0 +1,552 @@
+"""From a disparity map to obstacles, drop-offs and overhangs, and from frames to time to impact.
+
+What the paper's PowerPC software does with the map (section 4.2), kept as ``rule="paper"``: keep the
+pixels whose disparity is at least the maximum minus an automated threshold (the top 20 % of the
+disparity range), filter with a 3x3 erosion and a 3x3 dilation, and take the connected regions. A
+single outlier pixel sets the maximum, so on a real matcher's map the rule often keeps a handful of
+wrong pixels; ``rule="percentile"`` is the same with the 99th percentile for the maximum and a
+minimum region size.
+
+The default, ``rule="robust"``, does what section 4.2 leaves as future work, with the camera model
+(:class:`golden.camera.Camera`) and the known camera height:
+
+1. a 5x5 median of the disparity and a texture test on the left image (a matcher cannot be trusted
+   where the image is flat);
+2. every pixel to (x, forward, height); the floor (height within a tolerance that grows with the
+   disparity's uncertainty) and its glare are discarded, and so is anything above the head;
+3. pixels above the floor form obstacle candidates; pixels where the floor should be but the surface
+   is lower form drop-off candidates (a curb, a descending stair, a hole);
+4. 3x3 erosion and dilation (OpenCV), cuts at depth discontinuities, connected regions (OpenCV), a
+   minimum region size;
+5. for each region: the part inside the walking corridor (``corridor_m`` either side of the walking
+   line), its distance (10th percentile of the forward distance), its bearing, and its kind: an
+   *overhang* when its lowest point is above a cane's reach (and it does not run out of the bottom of
+   the image), else an *obstacle*; a drop-off's distance is the floor distance of its near edge.
+
+:class:`Tracker` associates regions over frames, confirms a track only when it is seen in most of the
+recent frames (agreement over frames), and estimates time to impact from a robust straight-line fit
+of distance against time over the last ``window_s`` seconds (Theil-Sen slope): TTI = distance /
+closing speed. A track that leaves through the bottom of the image (the walker is about to reach it)
+is predicted along its fitted line for up to ``coast_bottom_s``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from .camera import Camera
+
+__all__ = ["RULES", "DetectorParams", "Detection", "FrameDetections", "detect", "paper_mask",
+           "TrackerParams", "Track", "TrackState", "Tracker", "side_of"]
+
+RULES = ("robust", "paper", "percentile")
+KINDS = ("obstacle", "overhang", "drop-off")
+_K3 = np.ones((3, 3), np.uint8)
+
+
+@dataclass(frozen=True)
+class DetectorParams:
+    """Parameters of :func:`detect` (lengths in metres, areas in full-resolution pixels)."""
+
+    rule: str = "robust"
+    top_fraction: float = 0.20        # the paper's automated threshold: the top 20 % of the range
+    percentile: float = 99.0          # "percentile": the robust stand-in for the maximum
+    min_area_px: int = 200            # smallest region kept (0.07 % of a 640x480 image)
+    corridor_m: float = 0.30          # half-width of the walking corridor
+    min_in_path_px: int = 60          # corridor pixels a region needs to count as in the path
+    max_range_m: float = 8.0          # farther is not a warning (6.7 s at walking speed)
+    median_ksize: int = 5             # median filter of the disparity (0: none)
+    texture_min: float = 1.5          # grey levels: local std below this is "flat", not trusted
+    disparity_sigma_px: float = 0.5   # disparity noise behind the floor tolerance
+    floor_k: float = 2.5              # floor tolerance: floor_k sigma of the height ...
+    floor_min_m: float = 0.15         # ... and at least this
+    head_clearance_m: float = 0.25    # above camera height + this: overhead, ignored
+    overhang_min_m: float = 0.70      # lowest point above a cane's reach: an overhang
+    drop_min_m: float = 0.10          # a drop-off is at least this far below the floor
+    drop_min_width_m: float = 0.30    # ... and at least this wide
+    depth_jump: float = 0.15          # relative disparity jump that separates two regions
+    depth_jump_px: float = 1.5        # ... and at least this many pixels
+
+    def __post_init__(self):
+        if self.rule not in RULES:
+            raise ValueError(f"rule must be one of {', '.join(RULES)}, not {self.rule!r}")
+        if not 0 < self.top_fraction < 1:
+            raise ValueError(f"top_fraction must be in (0, 1), not {self.top_fraction!r}")
+        if self.median_ksize not in (0, 3, 5):
+            raise ValueError(f"median_ksize must be 0, 3 or 5, not {self.median_ksize!r}")
+
+
+@dataclass
+class Detection:
+    kind: str
+    distance_m: float       # along the walking direction, to the region's near part
+    x_m: float              # lateral position of the near part (+ right)
+    bearing_deg: float      # + right
+    in_path: bool
+    box: tuple              # (u0, v0, u1, v1) image pixels, inclusive
+    area_px: int            # full-resolution pixels
+    height_lo_m: float
+    height_hi_m: float
+    touches_bottom: bool
+    label: int              # region number in FrameDetections.labels
+    tag: str | None = None  # what it is, when the ground truth is known (evaluation only)
+    bounded: bool = False   # the near part is out of view: distance_m is only an upper bound
+
+    @property
+    def side(self) -> str:
+        return side_of(self.bearing_deg)
+
+    def as_dict(self) -> dict:
+        return {"kind": self.kind, "distance_m": round(self.distance_m, 3), "x_m": round(self.x_m, 3),
+                "bearing_deg": round(self.bearing_deg, 2), "side": self.side, "in_path": self.in_path,
+                "box": [int(v) for v in self.box], "area_px": int(self.area_px)}
+
+
+@dataclass
+class FrameDetections:
+    detections: list
+    labels: np.ndarray               # int32 (rows, W): region number + 1 of each pixel, 0 none
+    rows: np.ndarray                 # image rows of the map's rows
+    classes: np.ndarray | None = None  # uint8: 0 unknown, 1 floor, 2 obstacle, 3 drop, 4 overhead/far
+    corridor: np.ndarray | None = None  # bool: inside the walking corridor
+
+
+def side_of(bearing_deg: float, centre_deg: float = 5.0) -> str:
+    """``left``, ``centre`` or ``right`` of a bearing (centre: within +-centre_deg)."""
+    if bearing_deg < -centre_deg:
+        return "left"
+    if bearing_deg > centre_deg:
+        return "right"
+    return "centre"
+
+
+# ---- the paper's rule -----------------------------------------------------------------------------
+def paper_mask(disparity: np.ndarray, top_fraction: float = 0.2, percentile: float | None = None,
+               step: int = 1):
+    """Pixels with disparity >= top - top_fraction x (top - bottom), eroded and dilated 3x3.
+
+    ``top`` and ``bottom`` are the maximum and minimum of the finite disparities (the paper), or the
+    ``percentile`` and ``100 - percentile`` percentiles. ``step``: the map holds every step-th image
+    row, and the 3x3 element shrinks vertically to match.
+    """
+    d = np.asarray(disparity, dtype=np.float32)
+    ok = np.isfinite(d)
+    if not ok.any():
+        return np.zeros(d.shape, bool)
+    vals = d[ok]
+    if percentile is None:
+        hi, lo = float(vals.max()), float(vals.min())
+    else:
+        hi, lo = (float(v) for v in np.percentile(vals, [percentile, 100 - percentile]))
+    thr = hi - top_fraction * (hi - lo)
+    mask = (ok & (np.where(ok, d, -np.inf) >= thr)).astype(np.uint8)
+    k3 = _kernel(step)
+    mask = cv2.dilate(cv2.erode(mask, k3), k3)
+    return mask.astype(bool)
+
+
+def _regions(mask: np.ndarray, connectivity: int = 8):
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=connectivity)
+    return n, lab, stats
+
+
+def _paper_detect(d, rows, cam: Camera, p: DetectorParams) -> FrameDetections:
+    pct = None if p.rule == "paper" else p.percentile
+    step = _row_step(rows)
+    mask = paper_mask(d, p.top_fraction, pct, step)
+    min_area = 1 if p.rule == "paper" else max(1, p.min_area_px // step)
+    n, lab, stats = _regions(mask)
+    x, fwd, h = cam.points(np.where(mask, d, np.nan), rows)
+    dets, labels = [], np.zeros(d.shape, np.int32)
+    for k in range(1, n):
+        if stats[k, cv2.CC_STAT_AREA] < min_area:
+            continue
+        sel = lab == k
+        dd = float(np.median(d[sel]))
+        if not dd > 0:
+            continue
+        cols = np.nonzero(sel)[1]
+        u = float(np.median(cols))
+        v = float(np.median(rows[np.nonzero(sel)[0]]))
+        xx, ff, hh = (float(a[0, 0]) for a in cam.points(np.array([[dd]]), [v], [u]))
+        in_path = int(np.sum(np.abs(x[sel]) <= p.corridor_m)) * step >= p.min_in_path_px
+        labels[sel] = len(dets) + 1
+        dets.append(Detection("obstacle", ff, xx, float(math.degrees(math.atan2(xx, ff))), bool(in_path),
+                              _box(sel, rows), int(stats[k, cv2.CC_STAT_AREA]) * step,
+                              float(np.nanpercentile(h[sel], 5)), float(np.nanpercentile(h[sel], 95)),
+                              bool(sel[-1].any()), len(dets) + 1))
+    return FrameDetections(dets, labels, rows)
+
+
+# ---- the default: camera model, floor, corridor ---------------------------------------------------
+def _kernel(step: int) -> np.ndarray:
+    """The paper's 3x3 structuring element, on a map that holds every ``step``-th image row."""
+    return np.ones((max(1, round(3 / step)), 3), np.uint8)
+
+
+def _median(d: np.ndarray, k: int, step: int) -> np.ndarray:
+    """k x k median in image pixels on a map of every ``step``-th row (k columns, about k/step rows)."""
+    kh = max(1, int(round(k / step))) | 1
+    if kh == k:
+        return cv2.medianBlur(d, k)
+    pad = np.pad(d, ((kh // 2, kh // 2), (k // 2, k // 2)), mode="edge")
+    win = np.lib.stride_tricks.sliding_window_view(pad, (kh, k)).reshape(d.shape + (kh * k,))
+    return np.median(win, axis=-1).astype(np.float32)
+
+
+def _row_step(rows: np.ndarray) -> int:
+    if len(rows) < 2:
+        return 1
+    return max(1, int(round(float(np.median(np.diff(rows))))))
+
+
+def _box(sel: np.ndarray, rows: np.ndarray) -> tuple:
+    rr, cc = np.nonzero(sel)
+    return (int(cc.min()), int(rows[rr.min()]), int(cc.max()), int(rows[rr.max()]))
+
+
+def texture_mask(left: np.ndarray, min_std: float, step: int = 1) -> np.ndarray:
+    """Pixels whose neighbourhood (9 columns by about 9 image rows) has a grey-level std >= min_std."""
+    img = cv2.blur(np.asarray(left, np.float32), (5, 1))
+    k = (9, max(1, 9 // step) | 1)
+    mean = cv2.blur(img, k)
+    var = cv2.blur(img * img, k) - mean * mean
+    return np.sqrt(np.maximum(var, 0)) >= min_std
+
+
+def _cuts(d: np.ndarray, p: DetectorParams) -> np.ndarray:
+    """Pixels beside a disparity jump (to a 4-neighbour) larger than the relative threshold."""
+    cut = np.zeros(d.shape, bool)
+    for axis in (0, 1):
+        a = np.take(d, range(0, d.shape[axis] - 1), axis=axis)
+        b = np.take(d, range(1, d.shape[axis]), axis=axis)
+        thr = np.maximum(p.depth_jump_px, p.depth_jump * np.maximum(a, b))
+        with np.errstate(invalid="ignore"):
+            j = np.abs(a - b) > thr
+        nearer_a = j & (a < b)  # cut the farther side, so the nearer object keeps its outline
+        nearer_b = j & (b < a)
+        if axis == 0:
+            cut[:-1] |= nearer_a
+            cut[1:] |= nearer_b
+        else:
+            cut[:, :-1] |= nearer_a
+            cut[:, 1:] |= nearer_b
+    return cut
+
+
+def _robust_detect(d, rows, cam: Camera, p: DetectorParams, left=None) -> FrameDetections:
+    step = _row_step(rows)
+    valid = np.isfinite(d) & (d > 0.25)
+    df = np.where(valid, d, 0).astype(np.float32)
+    if p.median_ksize:
+        df = _median(df, p.median_ksize, step)
+        valid &= df > 0.25
+    if left is not None and p.texture_min > 0:
+        valid &= texture_mask(left, p.texture_min, step)
+    df = np.where(valid, df, np.nan)
+    x, fwd, h = cam.points(df, rows)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        sigma_h = np.abs(cam.height_m - h) * p.disparity_sigma_px / df
+        tol = np.maximum(p.floor_min_m, p.floor_k * sigma_h)
+        near = valid & (fwd > 0) & (fwd <= p.max_range_m)
+        floor = near & (np.abs(h) <= tol)
+        above = near & (h > tol) & (h <= cam.height_m + p.head_clearance_m)
+        below_floor_rows = (rows > cam.horizon_row + 2)[:, None]
+        drop = near & below_floor_rows & (h < -np.maximum(tol, p.drop_min_m))
+    classes = np.zeros(d.shape, np.uint8)
+    classes[valid] = 4
+    classes[floor] = 1
+    classes[above] = 2
+    classes[drop] = 3
+
+    dets = []
+    labels = np.zeros(d.shape, np.int32)
+    min_area = max(1, p.min_area_px // step)
+    cuts = _cuts(df, p)
+    k3 = _kernel(step)
+    corridor = np.abs(x) <= p.corridor_m
+
+    # obstacles and overhangs
+    m = cv2.dilate(cv2.erode(above.astype(np.uint8), k3), k3).astype(bool) & above & ~cuts
+    n, lab, stats = _regions(m, connectivity=4)
+    for k in range(1, n):
+        if stats[k, cv2.CC_STAT_AREA] < min_area:
+            continue
+        sel = lab == k
+        det = _describe(sel, "obstacle", rows, x, fwd, h, cam, p, step)
+        if det is None:
+            continue
+        if det.height_lo_m >= p.overhang_min_m and not det.touches_bottom:
+            det.kind = "overhang"
+        det.label = len(dets) + 1
+        labels[sel] = det.label
+        dets.append(det)
+
+    # drop-offs
+    m = cv2.dilate(cv2.erode(drop.astype(np.uint8), k3), k3).astype(bool) & drop
+    n, lab, stats = _regions(m, connectivity=8)
+    for k in range(1, n):
+        if stats[k, cv2.CC_STAT_AREA] < min_area:
+            continue
+        sel = lab == k
+        hs = h[sel]
+        if not np.median(hs) < -p.drop_min_m:
+            continue
+        xs = x[sel]
+        if np.percentile(xs, 95) - np.percentile(xs, 5) < p.drop_min_width_m:
+            continue
+        det = _describe(sel, "drop-off", rows, x, fwd, h, cam, p, step)
+        if det is None:
+            continue
+        # the near edge: where the floor stops, i.e. the floor distance at the region's lower rim
+        part = sel & (np.abs(x) <= p.corridor_m) if det.in_path else sel
+        rr, cc = np.nonzero(part)
+        rim = np.array([rows[rr[cc == c]].max() for c in np.unique(cc)])
+        edge_row = float(np.percentile(rim, 75)) + step / 2.0
+        det.distance_m = float(cam.floor_distance(min(edge_row, cam.height - 1)))
+        det.bounded = det.touches_bottom  # the edge itself is below the view
+        det.label = len(dets) + 1
+        labels[sel] = det.label
+        dets.append(det)
+    return FrameDetections(dets, labels, rows, classes, corridor)
+
+
+def _describe(sel, kind, rows, x, fwd, h, cam: Camera, p: DetectorParams, step: int):
+    xs, fs, hs = x[sel], fwd[sel], h[sel]
+    inp = np.abs(xs) <= p.corridor_m
+    in_path = int(inp.sum()) * step >= p.min_in_path_px
+    bottom = sel[-1]
+    if in_path:
+        # what the walker would run into is the part inside the corridor: its distance, bearing,
+        # heights (a branch growing from a trunk beside the path is an overhang)
+        xs_, fs_, hs = xs[inp], fs[inp], hs[inp]
+        bottom = bottom & (np.abs(x[-1]) <= p.corridor_m)
+    else:
+        xs_, fs_ = xs, fs
+    dist = float(np.percentile(fs_, 10))
+    band = fs_ <= dist + 0.3
+    xn = float(np.median(xs_[band]))
+    fn = float(np.median(fs_[band]))
+    if not (math.isfinite(dist) and dist > 0):
+        return None
+    return Detection(kind, dist, xn, float(math.degrees(math.atan2(xn, max(fn, 1e-3)))), bool(in_path),
+                     _box(sel, rows), int(sel.sum()) * step, float(np.percentile(hs, 5)),
+                     float(np.percentile(hs, 95)), bool(bottom.any()), 0)
+
+
+def detect(disparity: np.ndarray, cam: Camera, rows=None, params: DetectorParams | None = None,
+           left: np.ndarray | None = None) -> FrameDetections:
+    """Obstacles, overhangs and drop-offs in one left-view disparity map.
+
+    ``disparity`` holds the map's computed rows only (NaN where unknown), ``rows`` their image rows
+    (default 0 .. H-1); ``left`` the left image's same rows (for the texture test; optional).
+    """
+    p = params or DetectorParams()
+    d = np.asarray(disparity, dtype=np.float32)
+    rows = np.arange(d.shape[0]) if rows is None else np.asarray(rows, dtype=np.int64)
+    if d.ndim != 2 or d.shape[0] != len(rows):
+        raise ValueError(f"disparity of shape {d.shape} does not match {len(rows)} rows")
+    if d.shape[1] != cam.width:
+        raise ValueError(f"disparity is {d.shape[1]} wide but the camera {cam.width}")
+    if p.rule == "robust":
+        return _robust_detect(d, rows, cam, p, left)
+    return _paper_detect(d, rows, cam, p)
+
+
+# ---- tracking and time to impact ------------------------------------------------------------------
+@dataclass(frozen=True)
+class TrackerParams:
+    window_s: float = 1.5         # distance history used for the closing speed
+    min_fit_points: int = 4
+    min_fit_span_s: float = 0.3
+    confirm_s: float = 0.5        # agreement over frames: seen in ...
+    confirm_fraction: float = 0.6  # ... this share of the frames of the last confirm_s (at least 3)
+    max_miss_s: float = 0.35      # an unseen track lives this long ...
+    coast_bottom_s: float = 2.0   # ... or this long when it left through the bottom of the image
+    min_closing_m_s: float = 0.15  # slower closing: no impact expected
+    max_closing_m_s: float = 3.0   # faster: not a walking approach, the fit is not trusted
+    gate_m: float = 0.5
+    gate_rel: float = 0.25
+
+
+@dataclass
+class Track:
+    id: int
+    kind: str
+    history: list = field(default_factory=list)   # (t, distance, x, bearing, in_path, touches_bottom)
+    seen: list = field(default_factory=list)      # times it was detected
+    last_t: float = 0.0
+    last_det: Detection | None = None
+    slope: float | None = None
+    intercept_t: float | None = None
+    distance_m: float = math.inf
+    tti_s: float = math.inf
+    coasting: bool = False
+    confirmed: bool = False
+    kinds: dict = field(default_factory=dict)
+
+    @property
+    def x_m(self) -> float:
+        return self.history[-1][2]
+
+    @property
+    def bearing_deg(self) -> float:
+        return self.history[-1][3]
+
+    @property
+    def in_path(self) -> bool:
+        recent = [hh[4] for hh in self.history[-3:]]
+        return sum(recent) * 2 > len(recent)
+
+    def state(self) -> TrackState:
+        d = self.last_det
+        return TrackState(self.id, self.kind, float(self.distance_m), float(self.tti_s), float(self.x_m),
+                          float(self.bearing_deg), self.in_path, self.confirmed, self.coasting,
+                          None if d is None else tuple(d.box), bool(self.history[-1][5]),
+                          None if d is None else d.tag)
+
+
+@dataclass(frozen=True)
+class TrackState:
+    """A track as it was after one frame (what the policy and the outputs see)."""
+
+    id: int
+    kind: str
+    distance_m: float
+    tti_s: float
+    x_m: float
+    bearing_deg: float
+    in_path: bool
+    confirmed: bool
+    coasting: bool
+    box: tuple | None
+    touches_bottom: bool
+    tag: str | None
+
+    def as_dict(self) -> dict:
+        tti = None if not math.isfinite(self.tti_s) else round(self.tti_s, 3)
+        return {"id": self.id, "kind": self.kind, "distance_m": round(self.distance_m, 3),
+                "x_m": round(self.x_m, 3), "bearing_deg": round(self.bearing_deg, 2),
+                "side": side_of(self.bearing_deg), "tti_s": tti, "in_path": self.in_path,
+                "confirmed": self.confirmed, "coasting": self.coasting,
+                "box": None if self.box is None else [int(v) for v in self.box]}
+
+
+def _theil_sen(t: np.ndarray, y: np.ndarray):
+    i, j = np.triu_indices(len(t), 1)
+    dt = t[j] - t[i]
+    ok = dt > 1e-9
+    slope = float(np.median((y[j] - y[i])[ok] / dt[ok]))
+    return slope, float(np.median(y - slope * t))
+
+
+class Tracker:
+    """Tracks of detections over frames; time to impact per track."""
+
+    def __init__(self, fps: float, params: TrackerParams | None = None):
+        if not (isinstance(fps, (int, float)) and fps > 0):
+            raise ValueError(f"fps must be positive, not {fps!r}")
+        self.fps = float(fps)
+        self.p = params or TrackerParams()
+        self.tracks: list[Track] = []
+        self._next = 1
+
+    def _predict(self, tr: Track, t: float) -> float:
+        if tr.slope is not None:
+            return tr.intercept_t + tr.slope * t
+        return tr.history[-1][1]
+
+    def update(self, dets: list, t: float) -> list:
+        """Feed one frame's detections at time ``t``; returns the live tracks' states."""
+        p = self.p
+        pairs = []
+        for ti, tr in enumerate(self.tracks):
+            zp = self._predict(tr, t)
+            xp = tr.history[-1][2]
+            fam_tr = tr.kind == "drop-off"
+            for di, d in enumerate(dets):
+                if (d.kind == "drop-off") != fam_tr:
+                    continue
+                gz = p.gate_m + p.gate_rel * max(zp, 0.0)
+                dz, dx = abs(d.distance_m - zp), abs(d.x_m - xp)
+                if dz <= gz and dx <= p.gate_m + 0.1 * max(zp, 0.0):
+                    pairs.append((dz / gz + dx / (p.gate_m + 0.1 * max(zp, 0.0)), ti, di))
+        pairs.sort()
+        used_t, used_d = set(), set()
+        for _, ti, di in pairs:
+            if ti in used_t or di in used_d:
+                continue
+            used_t.add(ti)
+            used_d.add(di)
+            self._add(self.tracks[ti], dets[di], t)
+        for di, d in enumerate(dets):
+            if di not in used_d:
+                tr = Track(self._next, d.kind)
+                self._next += 1
+                self._add(tr, d, t)
+                self.tracks.append(tr)
+        alive = []
+        for ti, tr in enumerate(self.tracks):
+            if ti not in used_t and tr.last_t < t:
+                gap = t - tr.last_t
+                left_below = tr.history[-1][5] and tr.slope is not None and tr.slope < -p.min_closing_m_s
+                limit = p.coast_bottom_s if left_below else p.max_miss_s
+                if gap > limit:
+                    continue
+                tr.coasting = True
+                zp = self._predict(tr, t)
+                if left_below and zp <= 0:
+                    continue
+                tr.distance_m = zp
+                closing = -tr.slope if tr.slope is not None else 0.0
+                tr.tti_s = zp / closing if closing >= p.min_closing_m_s else math.inf
+            self._confirm(tr, t)
+            alive.append(tr)
+        self.tracks = alive
+        return [tr.state() for tr in alive]
+
+    def _add(self, tr: Track, d: Detection, t: float):
+        p = self.p
+        if d.bounded and tr.slope is not None:
+            # seen, but its near edge is below the view: keep predicting, the detection only bounds it
+            tr.seen.append(t)
+            tr.last_t = t
+            tr.last_det = d
+            tr.coasting = False
+            zp = self._predict(tr, t)
+            tr.distance_m = max(min(zp, d.distance_m), 0.0)
+            tr.tti_s = tr.distance_m / -tr.slope if -tr.slope >= p.min_closing_m_s else math.inf
+            tr.history[-1] = tr.history[-1][:5] + (True,)
+            return
+        tr.history.append((t, d.distance_m, d.x_m, d.bearing_deg, d.in_path, d.touches_bottom))
+        tr.history = [hh for hh in tr.history if hh[0] > t - p.window_s - 1e-9]
+        tr.seen.append(t)
+        tr.seen = [s for s in tr.seen if s > t - max(p.window_s, p.confirm_s) - 1e-9]
+        tr.kinds[d.kind] = tr.kinds.get(d.kind, 0) + 1
+        tr.kind = max(tr.kinds, key=tr.kinds.get)
+        tr.last_t = t
+        tr.last_det = d
+        tr.coasting = False
+        ts = np.array([hh[0] for hh in tr.history])
+        zs = np.array([hh[1] for hh in tr.history])
+        tr.slope = None
+        tr.tti_s = math.inf
+        tr.distance_m = d.distance_m
+        if len(ts) >= p.min_fit_points and ts[-1] - ts[0] >= p.min_fit_span_s - 1e-9:
+            slope, icpt = _theil_sen(ts, zs)
+            closing = -slope
+            if closing <= p.max_closing_m_s:
+                tr.slope, tr.intercept_t = slope, icpt
+                tr.distance_m = max(icpt + slope * t, 0.0)
+                if closing >= p.min_closing_m_s:
+                    tr.tti_s = tr.distance_m / closing
+
+    def _confirm(self, tr: Track, t: float):
+        p = self.p
+        n_win = max(3, int(round(p.confirm_s * self.fps)))
+        recent = [s for s in tr.seen if s > t - n_win / self.fps + 1e-9]
+        tr.confirmed = tr.confirmed or len(recent) >= max(3, math.ceil(p.confirm_fraction * n_win))
