@@ -22,43 +22,26 @@ from __future__ import annotations
 import argparse
 import json
 import re
-import subprocess
 import sys
 from pathlib import Path
 
+from amaranth.hdl import Array, Module, Signal, unsigned
+from amaranth.lib import data, wiring
+from amaranth.lib.wiring import In, Out
+
+from golden.config import Config
+from sim.hdl import verilog
+from sim.synth import synthesize
+
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from amaranth.hdl import Array, Module, Signal, unsigned  # noqa: E402
-from amaranth.lib import data, wiring  # noqa: E402
-from amaranth.lib.wiring import In, Out  # noqa: E402
-
-from golden.config import Config  # noqa: E402
-from sim.hdl import verilog  # noqa: E402
-from sim.synth import _SEQUENTIAL, _yosys, summarize, synthesize  # noqa: E402
-
-_ESCAPED = re.compile(r"\\(\S+) ")
-
-
-def sanitized_verilog(component, name: str) -> str:
-    """Verilog of ``component`` with ``[``/``]`` inside escaped identifiers renamed ``<``/``>``."""
-    return _ESCAPED.sub(lambda mo: "\\" + mo.group(1).replace("[", "<").replace("]", ">") + " ",
-                        verilog(component, name))
 
 
 def synth(component, name: str, workdir: Path, nodsp: bool = False) -> dict:
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     path = workdir / f"{name}.v"
-    path.write_text(sanitized_verilog(component, name))
-    if not nodsp:
-        return synthesize(path, name, workdir)
-    stat, ltp = workdir / f"{name}.stat.txt", workdir / f"{name}.ltp.txt"
-    script = (f"read_verilog {path.resolve()}; synth_xilinx -family xc4v -nodsp -top {name}; "
-              f"tee -q -o {stat} stat; delete {_SEQUENTIAL}; tee -q -o {ltp} ltp")
-    with open(workdir / f"{name}.yosys.log", "w") as f:
-        subprocess.run([_yosys(), "-q", "-p", script], stdout=f, stderr=subprocess.STDOUT, check=True)
-    return summarize(stat.read_text(), ltp.read_text())
+    path.write_text(verilog(component, name))
+    return synthesize(path, name, workdir, "-nodsp" if nodsp else "")
 
 
 def path_kinds(workdir: Path, name: str) -> dict:

@@ -239,6 +239,7 @@ async def run_lines(dut, ys, seeded_first=False, gap=0, corrupt=False, reload=Tr
     cfg = env_config()
     frame_seed = env_seed()
     sl, sr, il, ir = demo_lines(cfg)
+    await FallingEdge(dut.clk)
     dut.gap.value = gap
     prev = None
     stats = []
@@ -296,6 +297,7 @@ if cocotb:
         await tb.reset()
         await ReadOnly()
         assert not int(dut.busy.value), "busy after reset"
+        await FallingEdge(dut.clk)
         await run_lines(dut, [y], reload=False)
 
     @cocotb.test(timeout_time=60, timeout_unit="sec", expect_fail=True)
