@@ -1,0 +1,189 @@
+"""The "Left" and "Right" line memories of figure 7 (section 3.3): block RAMs holding one scan line,
+written mirrored by the smoother, read by the fitness module.
+
+The matcher works on mirrored lines (:mod:`golden.frame`): pixel k of a camera line, counted from
+the pixel marked ``first``, is stored at address ``W - 1 - k``. After the ``last`` pixel the memory
+holds ``smooth(camera line)[::-1]``, the line :func:`golden.frame.matcher_lines` hands the golden
+matcher.
+"""
+
+from __future__ import annotations
+
+from amaranth.hdl import Cat, Module, Mux, Signal, unsigned
+from amaranth.lib import memory, wiring
+from amaranth.lib.wiring import In, Out
+
+from golden.config import Config
+
+from .common import lane_read, strobe, word_read
+from .smoother import pixel_layout
+
+__all__ = ["LeftLineMemory", "RightLineMemory"]
+
+# Yosys would put a memory this small in LUT RAM by its own cost estimate; the paper uses block RAM.
+_BLOCK_RAM = {"ram_style": "block"}
+
+
+def _check(cfg, lanes):
+    if not isinstance(cfg, Config):
+        raise TypeError(f"cfg must be a golden.config.Config, not {cfg!r}")
+    lanes = cfg.lanes if lanes is None else lanes
+    if not isinstance(lanes, int) or isinstance(lanes, bool) or lanes <= 0:
+        raise ValueError(f"lanes must be a positive integer, not {lanes!r}")
+    return lanes
+
+
+def _equals(value, k: int):
+    # Yosys writes ``x == 0`` as ``!x``, which Verilator -Wall flags as a truncating logical NOT of a
+    # multi-bit operand; ``~|x`` is the same function and lints clean.
+    return ~value.any() if k == 0 else value == k
+
+
+def _mirrored_writes(m, cfg: Config, i, written, lanes: int):
+    """Write-side control shared by both memories: for a valid pixel of an open line returns
+    ``(we, word, lane)`` with ``word * lanes + lane = W - 1 - k`` (``lane`` is None for one lane);
+    drives the ``written`` pulse."""
+    words = cfg.width // lanes
+    first, last = i.payload.first, i.payload.last
+    word = Signal(range(words))  # address of the next pixel
+    in_line = Signal()  # between a first and its last
+    room = Signal()  # fewer than W pixels of the open line written
+    we = Signal()
+    cur_word = Signal.like(word)
+    m.d.comb += [
+        cur_word.eq(Mux(first, words - 1, word)),
+        we.eq(i.valid & (first | (in_line & room))),
+    ]
+    if lanes == 1:
+        cur_lane, at_lane0 = None, 1
+    else:
+        lane = Signal(range(lanes))
+        cur_lane = Signal.like(lane)
+        at_lane0 = _equals(cur_lane, 0)
+        m.d.comb += cur_lane.eq(Mux(first, lanes - 1, lane))
+        with m.If(we):
+            m.d.sync += lane.eq(Mux(at_lane0, lanes - 1, cur_lane - 1))
+    with m.If(we):
+        m.d.sync += [
+            word.eq(Mux(at_lane0, cur_word - 1, cur_word)),
+            room.eq(~(at_lane0 & _equals(cur_word, 0))),
+        ]
+    with m.If(i.valid & (first | in_line)):
+        m.d.sync += in_line.eq(~last)
+    m.d.sync += written.eq(i.valid & last & (first | in_line))
+    return we, cur_word, cur_lane
+
+
+class LeftLineMemory(wiring.Component):
+    """The "Left" line memory (the paper's I_l): ``lanes`` random-access read ports into one line.
+
+    Built from ``ceil(lanes / 2)`` copies of a W x ``pixel_bits`` dual-port block RAM; every pixel is
+    written into every copy. Port A of copy j serves read lane 2j and the writes, port B lane 2j + 1.
+
+    Write side ``i``: the smoother's output (:func:`rtl.smoother.pixel_layout`, valid-strobed, no
+    back-pressure). Pixel k of a line, counted from the one marked ``first``, goes to address
+    ``W - 1 - k``; ``written`` is high for one cycle right after the ``last`` pixel was written,
+    and a read issued in that cycle or later sees the whole line. Any number of idle cycles
+    between pixels, none needed between lines. Pixels before the first ``first`` after reset and
+    pixels beyond the W-th of a line are dropped (never written elsewhere); a shorter line leaves the
+    rest of the previous line in place.
+
+    Read side ``r`` (:func:`rtl.common.lane_read`): ``addr[k]`` in one cycle gives ``data[k]`` in the
+    next (latency 1, one read per lane per cycle).
+
+    Read during write (a pixel written in the same cycle): reads are read-first, they return the
+    contents before the write (on a Virtex-4 block RAM this holds on both ports because the write
+    port is in READ_FIRST mode). In a write cycle the even lanes' ports are lent to the write: the
+    next cycle's ``data[2j]`` is the old pixel at the write address, not at ``addr[2j]``. Odd lanes
+    read normally. The fitness module reads a line only after ``written``, never during its writes.
+
+    Reset: synchronous; forgets the open line (the next line must start with ``first``) and clears
+    ``written``. The RAM contents and the read data registers are not reset.
+    """
+
+    def __init__(self, cfg: Config, *, lanes: int | None = None):
+        self._lanes = lanes = _check(cfg, lanes)
+        self._cfg = cfg
+        super().__init__({
+            "i": In(strobe(pixel_layout(cfg))),
+            "written": Out(1),
+            "r": In(lane_read(cfg, lanes)),
+        })
+
+    @property
+    def lanes(self) -> int:
+        return self._lanes
+
+    @property
+    def copies(self) -> int:
+        return -(-self._lanes // 2)
+
+    def elaborate(self, platform):
+        m = Module()
+        cfg = self._cfg
+        we, waddr, _ = _mirrored_writes(m, cfg, self.i, self.written, 1)
+        for j in range(self.copies):
+            mem = memory.Memory(shape=unsigned(cfg.pixel_bits), depth=cfg.width, init=[], attrs=_BLOCK_RAM)
+            m.submodules[f"copy{j}"] = mem
+            # port A: one address for the write and lane 2j, so the pair maps to one block RAM port
+            port_a = Signal(range(cfg.width), name=f"copy{j}_port_a")
+            m.d.comb += port_a.eq(Mux(we, waddr, self.r.addr[2 * j]))
+            wp = mem.write_port()
+            ra = mem.read_port()
+            m.d.comb += [wp.addr.eq(port_a), wp.data.eq(self.i.payload.pixel), wp.en.eq(we),
+                         ra.addr.eq(port_a), self.r.data[2 * j].eq(ra.data)]
+            if 2 * j + 1 < self._lanes:
+                rb = mem.read_port()
+                m.d.comb += [rb.addr.eq(self.r.addr[2 * j + 1]), self.r.data[2 * j + 1].eq(rb.data)]
+        return m
+
+
+class RightLineMemory(wiring.Component):
+    """The "Right" line memory (the paper's I_r): one read port returning ``lanes`` consecutive pixels.
+
+    A (W / lanes) x (lanes x ``pixel_bits``) block RAM whose write port has one enable per pixel, so a
+    single pixel is written into its place in a word.
+
+    Write side ``i`` and ``written``: exactly as :class:`LeftLineMemory` (pixel k at address
+    ``W - 1 - k``, i.e. word ``(W - 1 - k) // lanes``, position ``(W - 1 - k) % lanes``).
+
+    Read side ``r`` (:func:`rtl.common.word_read`): ``addr`` = a in one cycle gives pixels
+    ``a * lanes .. a * lanes + lanes - 1`` in the next (latency 1, one word per cycle).
+
+    Read during write: read-first; a read of the word being written returns the word before the
+    write (reliable on Virtex-4 with the write port in READ_FIRST mode).
+
+    Reset: as :class:`LeftLineMemory`.
+    """
+
+    def __init__(self, cfg: Config, *, lanes: int | None = None):
+        self._lanes = lanes = _check(cfg, lanes)
+        if cfg.width % lanes:
+            raise ValueError(f"lanes {lanes} must divide the line width {cfg.width}")
+        self._cfg = cfg
+        super().__init__({
+            "i": In(strobe(pixel_layout(cfg))),
+            "written": Out(1),
+            "r": In(word_read(cfg, lanes)),
+        })
+
+    @property
+    def lanes(self) -> int:
+        return self._lanes
+
+    def elaborate(self, platform):
+        m = Module()
+        cfg, lanes, pw = self._cfg, self._lanes, self._cfg.pixel_bits
+        we, word, lane = _mirrored_writes(m, cfg, self.i, self.written, lanes)
+        m.submodules.words = mem = memory.Memory(shape=unsigned(lanes * pw), depth=cfg.width // lanes,
+                                                 init=[], attrs=_BLOCK_RAM)
+        wp = mem.write_port(granularity=pw)
+        rp = mem.read_port()
+        m.d.comb += [
+            wp.addr.eq(word),
+            wp.data.eq(Cat([self.i.payload.pixel] * lanes)),
+            wp.en.eq(we if lane is None else Cat([we & _equals(lane, k) for k in range(lanes)])),
+            rp.addr.eq(self.r.addr),
+            self.r.data.eq(rp.data),
+        ]
+        return m
