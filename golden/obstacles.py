@@ -33,6 +33,7 @@ is predicted along its fitted line for up to ``coast_bottom_s``.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 
 import cv2
@@ -61,6 +62,7 @@ class DetectorParams:
     max_range_m: float = 8.0          # farther is not a warning (6.7 s at walking speed)
     median_ksize: int = 5             # median filter of the disparity (0: none)
     texture_min: float = 1.5          # grey levels: local std below this is "flat", not trusted
+    min_confidence: float = 0.5       # the two images must agree (NCC) at the map's disparity
     disparity_sigma_px: float = 0.5   # disparity noise behind the floor tolerance
     floor_k: float = 2.5              # floor tolerance: floor_k sigma of the height ...
     floor_min_m: float = 0.15         # ... and at least this
@@ -70,6 +72,7 @@ class DetectorParams:
     drop_min_width_m: float = 0.30    # ... and at least this wide
     depth_jump: float = 0.15          # relative disparity jump that separates two regions
     depth_jump_px: float = 1.5        # ... and at least this many pixels
+    close_px: int = 7                 # closing that joins the pieces of one surface across holes
 
     def __post_init__(self):
         if self.rule not in RULES:
@@ -183,19 +186,41 @@ def _paper_detect(d, rows, cam: Camera, p: DetectorParams) -> FrameDetections:
 
 
 # ---- the default: camera model, floor, corridor ---------------------------------------------------
-def _kernel(step: int) -> np.ndarray:
-    """The paper's 3x3 structuring element, on a map that holds every ``step``-th image row."""
-    return np.ones((max(1, round(3 / step)), 3), np.uint8)
+def _kernel(step: int, size: int = 3) -> np.ndarray:
+    """A size x size structuring element (the paper's is 3x3) on a map of every ``step``-th image row."""
+    return np.ones((max(1, int(round(size / step))) | 1, size), np.uint8)
 
 
 def _median(d: np.ndarray, k: int, step: int) -> np.ndarray:
-    """k x k median in image pixels on a map of every ``step``-th row (k columns, about k/step rows)."""
+    """k x k median in image pixels, ignoring NaN, on a map of every ``step``-th row (k columns,
+    about k/step rows). NaN where the whole window is NaN."""
     kh = max(1, int(round(k / step))) | 1
-    if kh == k:
-        return cv2.medianBlur(d, k)
     pad = np.pad(d, ((kh // 2, kh // 2), (k // 2, k // 2)), mode="edge")
     win = np.lib.stride_tricks.sliding_window_view(pad, (kh, k)).reshape(d.shape + (kh * k,))
-    return np.median(win, axis=-1).astype(np.float32)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN windows stay NaN
+        return np.nanmedian(win, axis=-1).astype(np.float32)
+
+
+def match_confidence(left: np.ndarray, right: np.ndarray, disparity: np.ndarray, window: int = 9):
+    """Zero-mean normalised cross-correlation of the left image and the right image shifted by the
+    disparity, over ``window`` columns: near 1 where the map really matches the two images, low
+    where the matcher guessed (flat or repetitive texture). NaN disparity gives 0."""
+    L = np.asarray(left, np.float32)
+    R = np.asarray(right, np.float32)
+    d = np.asarray(disparity, np.float32)
+    ok = np.isfinite(d)
+    h, w = L.shape
+    mx = (np.arange(w, dtype=np.float32)[None, :] - np.where(ok, d, 0)).astype(np.float32)
+    my = np.repeat(np.arange(h, dtype=np.float32)[:, None], w, axis=1)
+    Rw = cv2.remap(R, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    k = (window, 1)
+    ml, mr = cv2.blur(L, k), cv2.blur(Rw, k)
+    vl = cv2.blur(L * L, k) - ml * ml
+    vr = cv2.blur(Rw * Rw, k) - mr * mr
+    cov = cv2.blur(L * Rw, k) - ml * mr
+    ncc = cov / np.sqrt(np.maximum(vl, 1e-3) * np.maximum(vr, 1e-3))
+    return np.where(ok & (mx >= 0), ncc, 0.0)
 
 
 def _row_step(rows: np.ndarray) -> int:
@@ -238,15 +263,18 @@ def _cuts(d: np.ndarray, p: DetectorParams) -> np.ndarray:
     return cut
 
 
-def _robust_detect(d, rows, cam: Camera, p: DetectorParams, left=None) -> FrameDetections:
+def _robust_detect(d, rows, cam: Camera, p: DetectorParams, left=None, right=None) -> FrameDetections:
     step = _row_step(rows)
     valid = np.isfinite(d) & (d > 0.25)
-    df = np.where(valid, d, 0).astype(np.float32)
-    if p.median_ksize:
-        df = _median(df, p.median_ksize, step)
-        valid &= df > 0.25
     if left is not None and p.texture_min > 0:
         valid &= texture_mask(left, p.texture_min, step)
+    if left is not None and right is not None and p.min_confidence > -1:
+        with np.errstate(invalid="ignore"):
+            valid &= match_confidence(left, right, d) >= p.min_confidence
+    df = np.where(valid, d, np.nan).astype(np.float32)
+    if p.median_ksize:
+        df = _median(df, p.median_ksize, step)
+        valid &= np.isfinite(df) & (df > 0.25)
     df = np.where(valid, df, np.nan)
     x, fwd, h = cam.points(df, rows)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -270,16 +298,41 @@ def _robust_detect(d, rows, cam: Camera, p: DetectorParams, left=None) -> FrameD
     k3 = _kernel(step)
     corridor = np.abs(x) <= p.corridor_m
 
-    # obstacles and overhangs
-    m = cv2.dilate(cv2.erode(above.astype(np.uint8), k3), k3).astype(bool) & above & ~cuts
+    # obstacles and overhangs: the paper's 3x3 erosion and dilation remove specks; a closing joins
+    # the pieces of one surface across the holes the texture and agreement tests leave; regions are
+    # never joined across a depth discontinuity
+    m = cv2.dilate(cv2.erode(above.astype(np.uint8), k3), k3)
+    kc = _kernel(step, p.close_px)
+    m = cv2.erode(cv2.dilate(m, kc), kc).astype(bool) & ~cuts & ~(valid & ~above)
     n, lab, stats = _regions(m, connectivity=4)
+    found = []
     for k in range(1, n):
-        if stats[k, cv2.CC_STAT_AREA] < min_area:
+        sel = (lab == k) & above
+        if sel.sum() < min_area:
             continue
-        sel = lab == k
         det = _describe(sel, "obstacle", rows, x, fwd, h, cam, p, step)
-        if det is None:
-            continue
+        if det is not None:
+            found.append((sel, det))
+    # pieces of one object (split by a hole or a cut inside it): one above the other, at one distance
+    merged = True
+    while merged:
+        merged = False
+        for i in range(len(found)):
+            for j in range(i + 1, len(found)):
+                a, b = found[i][1], found[j][1]
+                near = abs(a.distance_m - b.distance_m) <= 0.3 + 0.05 * max(a.distance_m, b.distance_m)
+                cols = min(a.box[2], b.box[2]) >= max(a.box[0], b.box[0])
+                gap = max(a.box[1], b.box[1]) - min(a.box[3], b.box[3])
+                if near and cols and gap <= 3 * step + 3:
+                    sel = found[i][0] | found[j][0]
+                    det = _describe(sel, "obstacle", rows, x, fwd, h, cam, p, step)
+                    found[i] = (sel, det)
+                    del found[j]
+                    merged = True
+                    break
+            if merged:
+                break
+    for sel, det in found:
         if det.height_lo_m >= p.overhang_min_m and not det.touches_bottom:
             det.kind = "overhang"
         det.label = len(dets) + 1
@@ -339,11 +392,12 @@ def _describe(sel, kind, rows, x, fwd, h, cam: Camera, p: DetectorParams, step: 
 
 
 def detect(disparity: np.ndarray, cam: Camera, rows=None, params: DetectorParams | None = None,
-           left: np.ndarray | None = None) -> FrameDetections:
+           left: np.ndarray | None = None, right: np.ndarray | None = None) -> FrameDetections:
     """Obstacles, overhangs and drop-offs in one left-view disparity map.
 
     ``disparity`` holds the map's computed rows only (NaN where unknown), ``rows`` their image rows
-    (default 0 .. H-1); ``left`` the left image's same rows (for the texture test; optional).
+    (default 0 .. H-1); ``left`` and ``right`` the images' same rows (optional: the texture test
+    needs ``left``, the agreement test both).
     """
     p = params or DetectorParams()
     d = np.asarray(disparity, dtype=np.float32)
@@ -353,7 +407,7 @@ def detect(disparity: np.ndarray, cam: Camera, rows=None, params: DetectorParams
     if d.shape[1] != cam.width:
         raise ValueError(f"disparity is {d.shape[1]} wide but the camera {cam.width}")
     if p.rule == "robust":
-        return _robust_detect(d, rows, cam, p, left)
+        return _robust_detect(d, rows, cam, p, left, right)
     return _paper_detect(d, rows, cam, p)
 
 
@@ -368,6 +422,8 @@ class TrackerParams:
     max_miss_s: float = 0.35      # an unseen track lives this long ...
     coast_bottom_s: float = 2.0   # ... or this long when it left through the bottom of the image
     min_closing_m_s: float = 0.15  # slower closing: no impact expected
+    significance: float = 3.0      # ... and the closing speed must be this many standard errors
+    min_scatter_m: float = 0.02    # floor of the distance scatter behind the standard error
     max_closing_m_s: float = 3.0   # faster: not a walking approach, the fit is not trusted
     gate_m: float = 0.5
     gate_rel: float = 0.25
@@ -506,8 +562,24 @@ class Tracker:
                 tr.tti_s = zp / closing if closing >= p.min_closing_m_s else math.inf
             self._confirm(tr, t)
             alive.append(tr)
-        self.tracks = alive
-        return [tr.state() for tr in alive]
+        self.tracks = self._merge(alive)
+        return [tr.state() for tr in self.tracks]
+
+    def _merge(self, tracks: list) -> list:
+        """Two tracks on one object (born from a split region): keep the one seen longer."""
+        p = self.p
+        drop = set()
+        for i, a in enumerate(tracks):
+            for b in tracks[i + 1:]:
+                if a.id in drop or b.id in drop or (a.kind == "drop-off") != (b.kind == "drop-off"):
+                    continue
+                za, zb = a.distance_m, b.distance_m
+                if not (math.isfinite(za) and math.isfinite(zb)):
+                    continue
+                if abs(za - zb) <= 0.5 * (p.gate_m + p.gate_rel * min(za, zb)) and abs(a.x_m - b.x_m) <= 0.3:
+                    young = a if (len(a.seen), -a.id) < (len(b.seen), -b.id) else b
+                    drop.add(young.id)
+        return [tr for tr in tracks if tr.id not in drop]
 
     def _add(self, tr: Track, d: Detection, t: float):
         p = self.p
@@ -539,10 +611,14 @@ class Tracker:
         if len(ts) >= p.min_fit_points and ts[-1] - ts[0] >= p.min_fit_span_s - 1e-9:
             slope, icpt = _theil_sen(ts, zs)
             closing = -slope
+            # the approach must stand out of the scatter: closing speed >= k standard errors
+            resid = zs - (icpt + slope * ts)
+            scatter = max(1.4826 * float(np.median(np.abs(resid - np.median(resid)))), p.min_scatter_m)
+            se = scatter / math.sqrt(float(np.sum((ts - ts.mean()) ** 2)))
             if closing <= p.max_closing_m_s:
                 tr.slope, tr.intercept_t = slope, icpt
                 tr.distance_m = max(icpt + slope * t, 0.0)
-                if closing >= p.min_closing_m_s:
+                if closing >= max(p.min_closing_m_s, p.significance * se):
                     tr.tti_s = tr.distance_m / closing
 
     def _confirm(self, tr: Track, t: float):

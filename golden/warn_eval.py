@@ -41,6 +41,9 @@ __all__ = ["EVAL_SCENES", "EVAL_FPS", "MATCHERS", "Sequence", "load_sequence", "
 
 EVAL_SCENES = tuple(SCENES)
 EVAL_FPS = (10.0, 30.0)
+#: Sequence lengths other than the scene's own: the clear corridor is 20 s at 10 fps but 10 s at
+#: 30 fps (900 golden-model frames would take hours on the project's 2-core machines).
+EVAL_DURATIONS = {("corridor", 30.0): 10.0}
 MATCHERS = ("paper", "segment", "bm", "sgbm", "truth")
 GAP_S = 0.3
 LEAD_S = 2.0
@@ -74,9 +77,10 @@ def _seq_seed(seed: int, fps_index: int) -> int:
 
 
 def load_sequence(name: str, seed: int, fps: float, line_step: int, cache: str | None = None,
-                  camera: Camera | None = None, max_frames: int | None = None) -> Sequence:
+                  camera: Camera | None = None, max_frames: int | None = None,
+                  duration_s: float | None = None) -> Sequence:
     """Render (or load from ``cache``) every frame of a scene, rows ``0, line_step, ...`` only."""
-    scene = make_scene(name, seed, fps, camera=camera)
+    scene = make_scene(name, seed, fps, camera=camera, duration_s=duration_s)
     cam = scene.camera
     rows = np.arange(0, cam.height, line_step)
     n = scene.n_frames if max_frames is None else min(scene.n_frames, max_frames)
@@ -175,7 +179,7 @@ def run_chain(seq: Sequence, maps: np.ndarray, detector: DetectorParams | None =
                          **({"policy": policy} if policy else {}))
     outs = []
     for k in range(len(maps)):
-        o = chain.step(maps[k], seq.rows, k / seq.scene.fps, seq.left[k],
+        o = chain.step(maps[k], seq.rows, k / seq.scene.fps, seq.left[k], seq.right[k],
                        tagger=lambda fd, k=k: _tag(seq, k, fd))
         outs.append(o)
     return outs
@@ -335,7 +339,8 @@ def evaluate(matchers=("paper", "segment"), rules=("robust", "paper"), scenes=EV
             seqs.append((name, _seq_seed(seed, fi), fps))
     per = {}
     for name, s, fps in seqs:
-        seq = load_sequence(name, s, fps, line_step, cache, camera, max_frames)
+        seq = load_sequence(name, s, fps, line_step, cache, camera, max_frames,
+                            EVAL_DURATIONS.get((name, float(fps))))
         for m in matchers:
             maps, secs = disparity_maps(seq, m, cache)
             for rule in rules:

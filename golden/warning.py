@@ -174,10 +174,10 @@ class WarningChain:
         self._tracker = Tracker(self.fps, self.tracker)
         self._policy = WarningPolicy(self.policy)
 
-    def step(self, disparity, rows, t_s: float, left=None, tagger=None) -> FrameOutput:
-        """One frame: its disparity rows (image rows ``rows``), time, left image rows; ``tagger``
-        (evaluation only) names each detection from the ground truth before it is tracked."""
-        dets = detect(disparity, self.camera, rows, self.detector, left)
+    def step(self, disparity, rows, t_s: float, left=None, right=None, tagger=None) -> FrameOutput:
+        """One frame: its disparity rows (image rows ``rows``), time, the images' same rows;
+        ``tagger`` (evaluation only) names each detection from the ground truth before it is tracked."""
+        dets = detect(disparity, self.camera, rows, self.detector, left, right)
         if tagger is not None:
             tagger(dets)
         tracks = self._tracker.update(dets.detections, t_s)

@@ -1,0 +1,485 @@
+"""``seeing-eye warn``: a stereo sequence through the matcher, obstacle detection and the warnings.
+
+Three ways in:
+
+* ``--left DIR_OR_VIDEO --right DIR_OR_VIDEO``: a recorded sequence (a folder of frames read in
+  name order, or a video file OpenCV can read);
+* ``--scene NAME``: render one of the generated scenes (:mod:`golden.scenes`) into ``OUT/frames``
+  first, then run on those files, and score the warnings against the scene's ground truth;
+* ``--evaluate``: every scene at 10 and 30 fps with each matcher; writes and prints the table.
+
+Outputs in ``OUT``: ``warnings.json`` (per frame: obstacles with bearing, distance, time to impact,
+kind; the two channels' tap rate and intensity), ``annotated.mp4`` (left image and disparity with the
+obstacle boxes, distance and time to impact, the two channels as bars; ``annotated.gif`` where no MP4
+encoder is available), ``strip.png`` (four annotated frames side by side) and ``warnings.wav`` (the
+same warnings as stereo taps). Nothing is left in ``OUT`` when the input is refused.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import sys
+
+import cv2
+import numpy as np
+
+from .io import InputError
+
+__all__ = ["add_parser", "run", "read_sequence", "annotate"]
+
+IMAGE_EXT = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".ppm", ".pgm", ".pnm", ".webp")
+MATCHER_CHOICES = ("paper", "segment", "bm", "sgbm")
+
+
+def add_parser(sub):
+    w = sub.add_parser("warn", help="obstacle warnings for a stereo sequence (or --scene, --evaluate)")
+    src = w.add_argument_group("input (one of)")
+    src.add_argument("--left", help="left camera: a folder of frames (name order) or a video file")
+    src.add_argument("--right", help="right camera: the same")
+    src.add_argument("--scene", help="render a generated scene first: bin, wall, branch, step, corridor")
+    src.add_argument("--evaluate", action="store_true",
+                     help="run every scene at 10 and 30 fps, print the table")
+    w.add_argument("--matcher", default="segment",
+                   help="paper | segment (the golden GA modes), bm | sgbm (OpenCV); with --evaluate a "
+                        "comma-separated list (default there: paper,segment)")
+    w.add_argument("--detector", default="robust", choices=("robust", "paper", "percentile"),
+                   help="obstacle rule (default robust; paper: the top-20 %% rule as printed)")
+    cam = w.add_argument_group("camera (defaults: a 640x480 glasses camera, scaled to the frame size)")
+    cam.add_argument("--focal-px", type=float, help="focal length in pixels of the frames (default 500)")
+    cam.add_argument("--baseline-m", type=float, help="distance between the cameras in m (default 0.06)")
+    cam.add_argument("--camera-height-m", type=float, help="camera height above the floor in m (default 1.6)")
+    cam.add_argument("--horizon-row", type=float,
+                     help="image row of the horizon (default 120 of 480: looking 13.5 degrees down)")
+    w.add_argument("--fps", type=float, help="frame rate (default: the video's, else 10)")
+    w.add_argument("--line-step", type=int, default=4,
+                   help="match every N-th line (default 4: full disparity resolution, a quarter of the "
+                        "golden model's time)")
+    w.add_argument("--seed", type=int, default=0, help="seed of the scene (--scene) or of the evaluation")
+    w.add_argument("--size", help="WxH of a rendered scene (default 640x480)")
+    w.add_argument("--max-frames", type=int, help="stop after N frames")
+    w.add_argument("--eval-scenes", help="with --evaluate: comma-separated scenes (default all)")
+    w.add_argument("--eval-fps", default="10,30", help="with --evaluate: comma-separated frame rates")
+    w.add_argument("--cache", default="build/warn-cache",
+                   help="with --evaluate: folder for rendered frames and disparity maps ('' for none)")
+    w.add_argument("--out", required=True, help="output folder")
+    w.set_defaults(func=run)
+
+
+# ---- inputs ------------------------------------------------------------------------------------
+class _Frames:
+    """Frames of one camera: a folder of images (name order) or a video file; grey uint8."""
+
+    def __init__(self, path: str, what: str):
+        self.path, self.what = path, what
+        if not os.path.exists(path):
+            raise InputError(f"{what} {path}: no such file or folder")
+        self.files = None
+        self.fps = None
+        if os.path.isdir(path):
+            names = sorted(n for n in os.listdir(path) if n.lower().endswith(IMAGE_EXT))
+            if not names:
+                raise InputError(f"{what} {path}: no image files ({', '.join(IMAGE_EXT)})")
+            self.files = [os.path.join(path, n) for n in names]
+            self.count = len(self.files)
+        else:
+            if not os.access(path, os.R_OK):
+                raise InputError(f"{what} {path}: not readable (permission denied)")
+            cap = cv2.VideoCapture(path)
+            if not cap.isOpened():
+                raise InputError(f"{what} {path}: neither a folder nor a video OpenCV can read")
+            fps = cap.get(cv2.CAP_PROP_FPS)
+            self.fps = float(fps) if fps and math.isfinite(fps) and fps > 0 else None
+            self.count = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0) or None
+            cap.release()
+
+    def __iter__(self):
+        from .io import load_image, to_grey
+
+        if self.files is not None:
+            for f in self.files:
+                yield load_image(f, f"{self.what} frame")
+            return
+        cap = cv2.VideoCapture(self.path)
+        k = 0
+        while True:
+            ok, img = cap.read()
+            if not ok:
+                break
+            yield to_grey(img, f"{self.what} {self.path} frame {k}")
+            k += 1
+        cap.release()
+        if k == 0:
+            raise InputError(f"{self.what} {self.path}: no frame could be decoded")
+
+
+def read_sequence(left: str, right: str, max_frames: int | None = None):
+    """Pairs of grey frames of one size, checked as they are read; (frames left, frames right, iterator)."""
+    fl, fr = _Frames(left, "left"), _Frames(right, "right")
+    if fl.count is not None and fr.count is not None and fl.count != fr.count:
+        raise InputError(f"left has {fl.count} frames but right has {fr.count}: a stereo sequence "
+                         "needs one right frame per left frame")
+
+    def pairs():
+        shape = None
+        it_l, it_r = iter(fl), iter(fr)
+        k = 0
+        while max_frames is None or k < max_frames:
+            a = next(it_l, None)
+            b = next(it_r, None)
+            if a is None and b is None:
+                break
+            if a is None or b is None:
+                raise InputError(f"left and right end at different frames ({k} frames in "
+                                 f"{'left' if a is None else 'right'})")
+            if a.shape != b.shape:
+                raise InputError(f"frame {k}: left is {a.shape[1]}x{a.shape[0]} but right is "
+                                 f"{b.shape[1]}x{b.shape[0]}")
+            if shape is None:
+                shape = a.shape
+            elif a.shape != shape:
+                raise InputError(f"frame {k} is {a.shape[1]}x{a.shape[0]}, the first was "
+                                 f"{shape[1]}x{shape[0]}")
+            yield k, a, b
+            k += 1
+
+    return fl, fr, pairs()
+
+
+def _camera(args, width: int, height: int):
+    from .camera import Camera, CameraError
+
+    base = Camera().scaled(width, height)
+    fields = {}
+    for opt, name in (("focal_px", "focal_px"), ("baseline_m", "baseline_m"), ("camera_height_m", "height_m"),
+                      ("horizon_row", "horizon_row")):
+        v = getattr(args, opt)
+        if v is not None:
+            fields[name] = float(v)
+    try:
+        return dataclasses.replace(base, **fields)
+    except CameraError as exc:
+        raise InputError(f"camera: {exc}") from None
+
+
+def _check_args(args):
+    if args.fps is not None and not (math.isfinite(args.fps) and args.fps > 0):
+        raise InputError(f"--fps {args.fps}: must be a positive number")
+    if not 1 <= args.line_step <= 64:
+        raise InputError(f"--line-step {args.line_step}: must be 1 .. 64")
+    if args.max_frames is not None and args.max_frames < 1:
+        raise InputError(f"--max-frames {args.max_frames}: must be at least 1")
+    # impossible camera parameters are refused before anything is read
+    for opt, label in (("focal_px", "--focal-px"), ("baseline_m", "--baseline-m"),
+                       ("camera_height_m", "--camera-height-m")):
+        v = getattr(args, opt)
+        if v is not None and not (math.isfinite(v) and v > 0):
+            raise InputError(f"{label} {v}: must be a positive number")
+
+
+# ---- pictures ----------------------------------------------------------------------------------
+_KIND_BGR = {"obstacle": (0, 0, 255), "overhang": (255, 0, 255), "drop-off": (255, 128, 0)}
+
+
+def _expand(rows_img: np.ndarray, rows: np.ndarray, height: int) -> np.ndarray:
+    """A full-height picture from its computed rows (each row repeated down to the next)."""
+    idx = np.clip(np.searchsorted(rows, np.arange(height), side="right") - 1, 0, len(rows) - 1)
+    return rows_img[idx]
+
+
+def annotate(left_rows, disp_rows, rows, out, cam, vmax: float = 40.0) -> np.ndarray:
+    """One annotated frame (BGR): left image | disparity, obstacle boxes with distance and time to
+    impact, and the two channels as bars underneath."""
+    from .images import colorize
+
+    h, w = cam.height, cam.width
+    left = cv2.cvtColor(_expand(np.asarray(left_rows, np.uint8), rows, h), cv2.COLOR_GRAY2BGR)
+    disp = colorize(_expand(disp_rows, rows, h), vmax)
+    warned = {wn.track for wn in out.warning.warnings}
+    scale = max(0.4, w / 1100.0)
+    for tr in out.tracks:
+        if not tr.confirmed or tr.box is None:
+            continue
+        hot = tr.id in warned
+        if not (hot or tr.in_path):
+            continue
+        col = _KIND_BGR.get(tr.kind, (0, 255, 255)) if hot else (0, 220, 220)
+        u0, v0, u1, v1 = tr.box
+        tti = "-" if not math.isfinite(tr.tti_s) else f"{tr.tti_s:.1f}s"
+        label = f"{tr.kind} {tr.distance_m:.1f}m {tti}"
+        for img in (left, disp):
+            cv2.rectangle(img, (u0, v0), (u1, v1), col, 3 if hot else 1)
+            cv2.putText(img, label, (u0, max(12, v0 - 5)), cv2.FONT_HERSHEY_SIMPLEX, scale, col, 1,
+                        cv2.LINE_AA)
+    bar_h = int(40 * max(1.0, w / 640))
+    bars = np.full((bar_h, 2 * w, 3), 30, np.uint8)
+    for k, (name, cmd, kind) in enumerate((("L", out.warning.left, out.warning.left_kind),
+                                           ("R", out.warning.right, out.warning.right_kind))):
+        x0 = k * w + 10
+        full = w - 20
+        cv2.rectangle(bars, (x0, 8), (x0 + full, bar_h - 8), (90, 90, 90), 1)
+        if cmd.rate_hz > 0:
+            cv2.rectangle(bars, (x0, 8), (x0 + int(full * cmd.intensity), bar_h - 8),
+                          _KIND_BGR.get(kind, (0, 0, 255)), -1)
+            text = f"{name} {cmd.rate_hz:.1f} Hz x{cmd.taps} {kind}"
+        else:
+            text = f"{name} silent"
+        cv2.putText(bars, text, (x0 + 6, bar_h - 14), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1,
+                    cv2.LINE_AA)
+    top = np.hstack([left, disp])
+    cv2.putText(top, f"t = {out.t_s:.1f} s", (8, h - 10), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1,
+                cv2.LINE_AA)
+    return np.vstack([top, bars])
+
+
+class _Video:
+    """annotated.mp4 through cv2.VideoWriter; an animated GIF (cv2.imwriteanimation) if that fails."""
+
+    def __init__(self, folder: str, fps: float):
+        self.folder, self.fps = folder, fps
+        self.writer = None
+        self.frames = []
+        self.name = None
+
+    def add(self, img: np.ndarray):
+        if self.writer is None and self.name is None:
+            path = os.path.join(self.folder, "annotated.mp4")
+            size = (img.shape[1], img.shape[0])
+            wr = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*"mp4v"), self.fps, size)
+            if wr.isOpened():
+                self.writer, self.name = wr, "annotated.mp4"
+            else:
+                self.name = "annotated.gif"
+        if self.writer is not None:
+            self.writer.write(img)
+        else:
+            self.frames.append(cv2.resize(img, None, fx=0.5, fy=0.5, interpolation=cv2.INTER_AREA))
+
+    def close(self) -> str | None:
+        if self.writer is not None:
+            self.writer.release()
+        elif self.frames:
+            anim = cv2.Animation()
+            anim.frames = self.frames
+            anim.durations = [int(round(1000 / self.fps))] * len(self.frames)
+            cv2.imwriteanimation(os.path.join(self.folder, self.name), anim)
+        return self.name
+
+
+def _strip(images: list, picks: int = 4) -> np.ndarray | None:
+    if not images:
+        return None
+    idx = np.linspace(0, len(images) - 1, min(picks, len(images))).round().astype(int)
+    tiles = [cv2.resize(images[i][1], None, fx=0.5, fy=0.5, interpolation=cv2.INTER_AREA) for i in idx]
+    return np.vstack(tiles)
+
+
+# ---- the run -----------------------------------------------------------------------------------
+def _progress(total, desc):
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="frame", file=sys.stderr, leave=False,
+                disable=os.environ.get("SEEING_EYE_PROGRESS", "1") == "0")
+
+
+def process(pairs, total, cam, fps, matcher, line_step, detector, stage, tagger=None, crop=0) -> dict:
+    """Run the chain on (k, left, right) pairs; write warnings.json, the video, the strip, the WAV."""
+    from .obstacles import DetectorParams
+    from .warn_eval import match_rows
+    from .warning import Policy, WarningChain, render_wav
+
+    policy = Policy()
+    chain = WarningChain(cam, fps, DetectorParams(rule=detector), policy=policy)
+    rows = np.arange(0, cam.height, line_step)
+    video = _Video(stage, fps)
+    frames, warns, times, keep, outs = [], [], [], [], []
+    bar = _progress(total, f"warn {matcher}")
+    n = 0
+    for k, left, right in pairs:
+        if crop:
+            cols = slice(crop // 2, crop // 2 + cam.width)
+            left, right = left[:, cols], right[:, cols]
+        t = k / fps
+        d = match_rows(left[rows], right[rows], rows, cam, matcher, k)
+        o = chain.step(d, rows, t, left[rows], right[rows],
+                       tagger=(lambda fd, k=k: tagger(k, fd)) if tagger else None)
+        frames.append(o.as_dict(k))
+        warns.append(o.warning)
+        outs.append(dataclasses.replace(o, detections=None))  # keep the tracks, drop the label maps
+        times.append(t)
+        img = annotate(left[rows], d, rows, o, cam)
+        video.add(img)
+        if n % max(1, int(round(fps / 2))) == 0:
+            keep.append((k, img))
+        n += 1
+        bar.update()
+    bar.close()
+    if n == 0:
+        raise InputError("the sequence has no frames")
+    name = video.close()
+    duration = n / fps
+    wav = render_wav(os.path.join(stage, "warnings.wav"), warns, times, duration, policy=policy)
+    strip = _strip(keep)
+    if strip is not None:
+        cv2.imwrite(os.path.join(stage, "strip.png"), strip)
+    return {"frames": frames, "video": name, "wav": wav, "outs": outs, "policy": dataclasses.asdict(policy)}
+
+
+def run(args) -> int:
+    from .pipeline import output_folder
+
+    _check_args(args)
+    given = [bool(args.left or args.right), bool(args.scene), bool(args.evaluate)]
+    if sum(given) != 1:
+        raise InputError("give --left and --right, or --scene NAME, or --evaluate")
+    if args.evaluate:
+        return _run_evaluate(args)
+    matcher = args.matcher
+    if matcher not in MATCHER_CHOICES:
+        raise InputError(f"--matcher {matcher!r}: choose one of {', '.join(MATCHER_CHOICES)}")
+    if args.scene:
+        return _run_scene(args)
+    if not (args.left and args.right):
+        raise InputError("give both --left and --right")
+    fl, fr, pairs = read_sequence(args.left, args.right, args.max_frames)
+    fps = args.fps or fl.fps or fr.fps or 10.0
+    first = next(pairs, None)
+    if first is None:
+        raise InputError("the sequence has no frames")
+    with output_folder(args.out) as stage:
+        summary = _run_pairs(args, first, pairs, fl.count, fps, matcher, stage,
+                             {"left": args.left, "right": args.right})
+    print(json.dumps(summary))
+    print(f"wrote {args.out}/warnings.json, {summary['video']}, strip.png, warnings.wav")
+    return 0
+
+
+def _run_pairs(args, first, pairs, count, fps, matcher, stage, source, tagger=None, extra=None) -> dict:
+    import itertools
+
+    h, w = first[1].shape
+    crop = 0
+    if matcher in ("paper", "segment") and w % 20:
+        crop = w % 20  # the matcher needs a multiple of the control-point spacing (20 px)
+    cam = _camera(args, w - crop, h)
+    if args.horizon_row is None and cam.horizon_row >= cam.height:
+        raise InputError("camera: the horizon row lies below the image")
+    total = min(x for x in (count, args.max_frames) if x) if (count or args.max_frames) else None
+    res = process(itertools.chain([first], pairs), total, cam, fps, matcher, args.line_step, args.detector,
+                  stage, tagger, crop)
+    doc = {"input": source, "matcher": matcher, "detector": args.detector, "fps": fps,
+           "line_step": args.line_step, "camera": cam.describe(), "policy": res["policy"],
+           "cropped_columns": crop, "frames": res["frames"]}
+    if extra:
+        doc.update(extra(res))
+    with open(os.path.join(stage, "warnings.json"), "w") as f:
+        json.dump(doc, f, indent=1)
+        f.write("\n")
+    n = len(res["frames"])
+    warned = sum(1 for fr in res["frames"] if fr["warnings"])
+    out = {"frames": n, "fps": fps, "matcher": matcher, "warned_frames": warned, "video": res["video"],
+           "wav_taps": [res["wav"]["left_taps"], res["wav"]["right_taps"]]}
+    if extra and "evaluation" in doc:
+        out["evaluation"] = doc["evaluation"]["summary"]
+    return out
+
+
+def _parse_size(text):
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except (ValueError, AttributeError):
+        raise InputError(f"--size {text!r}: expected WxH, e.g. 320x240") from None
+    if w < 40 or h < 30 or w % 20:
+        raise InputError(f"--size {text}: width must be a multiple of 20 (at least 40), height at least 30")
+    return w, h
+
+
+def _run_scene(args) -> int:
+    from .pipeline import output_folder
+    from .scenes import SCENES, make_scene, write_sequence
+    from .warn_eval import Sequence, score
+
+    if args.scene not in SCENES:
+        raise InputError(f"--scene {args.scene!r}: choose one of {', '.join(SCENES)}")
+    if args.left or args.right:
+        raise InputError("--scene renders its own frames: no --left/--right")
+    w, h = _parse_size(args.size) if args.size else (640, 480)
+    cam = _camera(args, w, h)
+    fps = args.fps or 10.0
+    scene = make_scene(args.scene, args.seed, fps, camera=cam)
+    if args.max_frames:
+        scene = dataclasses.replace(scene, duration_s=min(scene.duration_s, (args.max_frames - 1) / fps))
+    with output_folder(args.out) as stage:
+        fdir = os.path.join(stage, "frames")
+        bar = _progress(scene.n_frames, f"render {args.scene}")
+        meta = write_sequence(scene, fdir, progress=lambda done, total: bar.update(1))
+        bar.close()
+        rows = np.arange(0, cam.height, args.line_step)
+        ids = []
+        for k in range(scene.n_frames):
+            with np.load(os.path.join(fdir, "truth", f"{k:04d}.npz")) as z:
+                ids.append(z["ids"][rows])
+        seq = Sequence(scene, rows, None, None, None, np.stack(ids),
+                       [fr["hazards"] for fr in meta["frames"]])
+
+        def tagger(k, fd):
+            from .warn_eval import _tag
+
+            _tag(seq, k, fd)
+
+        fl, fr, pairs = read_sequence(os.path.join(fdir, "left"), os.path.join(fdir, "right"))
+        first = next(pairs)
+
+        def extra(res):
+            sc = score(seq, res["outs"])
+            summ = {"false_warnings": sc["false_warnings"], "hazards": [
+                {k: h_[k] for k in ("name", "kind", "lead_s", "warned_2s", "kind_ok", "warned_frames")}
+                for h_ in sc["hazards"]]}
+            return {"evaluation": {"summary": summ, "detail": sc}, "scene": scene.describe()}
+
+        summary = _run_pairs(args, first, pairs, fl.count, fps, args.matcher, stage,
+                             {"scene": args.scene, "seed": args.seed, "frames": "frames/"}, tagger, extra)
+    print(json.dumps(summary))
+    print(f"wrote {args.out}/frames/, warnings.json, {summary['video']}, strip.png, warnings.wav")
+    return 0
+
+
+def _run_evaluate(args) -> int:
+    from .pipeline import output_folder
+    from .scenes import SCENES
+    from .warn_eval import MATCHERS, detail_table, evaluate, summary_table
+
+    matchers = tuple(m.strip() for m in (args.matcher if args.matcher != "segment" or "," in args.matcher
+                                         else "paper,segment").split(",") if m.strip())
+    bad = [m for m in matchers if m not in MATCHERS]
+    if bad:
+        raise InputError(f"--matcher {bad[0]!r}: choose from {', '.join(MATCHERS)}")
+    scenes = tuple(s.strip() for s in (args.eval_scenes or ",".join(SCENES)).split(",") if s.strip())
+    bad = [s for s in scenes if s not in SCENES]
+    if bad:
+        raise InputError(f"--eval-scenes: unknown scene {bad[0]!r}; scenes are {', '.join(SCENES)}")
+    try:
+        fps_list = tuple(float(f) for f in args.eval_fps.split(","))
+    except ValueError:
+        raise InputError(f"--eval-fps {args.eval_fps!r}: comma-separated numbers") from None
+    if not all(f > 0 for f in fps_list):
+        raise InputError(f"--eval-fps {args.eval_fps!r}: frame rates must be positive")
+    cam = None
+    if any(getattr(args, o) is not None for o in ("focal_px", "baseline_m", "camera_height_m",
+                                                  "horizon_row")):
+        cam = _camera(args, 640, 480)
+    with output_folder(args.out) as stage:
+        rows = evaluate(matchers=matchers, rules=("robust", "paper"), scenes=scenes, fps_list=fps_list,
+                        seed=args.seed, line_step=args.line_step, cache=args.cache or None, camera=cam,
+                        max_frames=args.max_frames, log=lambda s: print(s, file=sys.stderr))
+        table = summary_table(rows)
+        with open(os.path.join(stage, "evaluation.md"), "w") as f:
+            f.write(table + "\n" + detail_table(rows))
+        with open(os.path.join(stage, "evaluation.json"), "w") as f:
+            json.dump(rows, f, indent=1)
+            f.write("\n")
+    print(table, end="")
+    print(f"wrote {args.out}/evaluation.md, evaluation.json")
+    return 0

@@ -1,0 +1,260 @@
+"""golden.camera, golden.obstacles and golden.warning on hand-made disparity maps and tracks."""
+
+import dataclasses
+import math
+import wave
+
+import numpy as np
+import pytest
+
+from golden.camera import Camera, CameraError
+from golden.obstacles import Detection, DetectorParams, Tracker, detect, paper_mask
+from golden.warning import TAPS, Policy, WarningPolicy, render_wav
+
+CAM = Camera()
+
+
+# ---- camera -------------------------------------------------------------------------------------
+def test_camera_defaults_and_floor():
+    assert CAM.fb == pytest.approx(30.0)
+    assert CAM.pitch_deg == pytest.approx(math.degrees(math.atan(119.5 / 500)), abs=1e-9)
+    assert CAM.floor_disparity(CAM.horizon_row) == pytest.approx(0.0)
+    # the floor's disparity is a straight line in the row, and its points are at height 0
+    rows = np.arange(200, 480)
+    d = CAM.floor_disparity(rows)
+    assert np.allclose(np.diff(d), d[1] - d[0])
+    x, fwd, h = CAM.points(np.repeat(d[:, None], 640, axis=1), rows)
+    assert np.allclose(h, 0.0, atol=1e-9)
+    assert np.allclose(fwd[:, 0], CAM.floor_distance(rows))
+    assert CAM.floor_distance(479) == pytest.approx(1.97, abs=0.01)
+
+
+def test_camera_round_trip():
+    u, v, d = CAM.project(np.array([0.4, -0.2]), np.array([3.0, 5.0]), np.array([0.8, 1.7]))
+    x, fwd, h = CAM.points(np.diag(d), v, u)
+    assert np.allclose(np.diag(x), [0.4, -0.2]) and np.allclose(np.diag(fwd), [3.0, 5.0])
+    assert np.allclose(np.diag(h), [0.8, 1.7])
+
+
+def test_camera_scaled_keeps_the_geometry():
+    small = CAM.scaled(320, 240)
+    assert small.focal_px == 250 and small.pitch_deg == pytest.approx(CAM.pitch_deg, abs=0.2)
+    assert small.floor_distance(239) == pytest.approx(CAM.floor_distance(479), rel=0.01)
+
+
+@pytest.mark.parametrize("kw, msg", [
+    ({"focal_px": -500.0}, "focal length must be positive, not -500.0 px"),
+    ({"baseline_m": 0.0}, "baseline must be positive, not 0.0 m"),
+    ({"height_m": -1.6}, "camera height must be 0..10 m, not -1.6 m"),
+    ({"horizon_row": float("nan")}, "horizon_row must be a finite number, not nan"),
+    ({"horizon_row": -2000.0}, "implies a pitch of 77 degrees"),
+    ({"width": 0}, "image width must be a positive integer, not 0"),
+])
+def test_camera_refuses_impossible_parameters(kw, msg):
+    with pytest.raises(CameraError, match=msg):
+        Camera(**kw)
+
+
+# ---- hand-made scenes ---------------------------------------------------------------------------
+def floor_map(cam=CAM, rows=None):
+    rows = np.arange(cam.height) if rows is None else rows
+    d = np.repeat(cam.floor_disparity(rows)[:, None], cam.width, axis=1).astype(np.float32)
+    d[d <= 0.3] = np.nan  # above the horizon: nothing (the sky)
+    return d, rows
+
+
+def paint_box(d, rows, cam, x0, x1, h0, h1, dist):
+    """A frontal box from x0..x1 (m), heights h0..h1, ``dist`` m ahead, painted into the map."""
+    u0, v0, _ = cam.project(x0, dist, h1)
+    u1, v1, _ = cam.project(x1, dist, h0)
+    sel_r = np.flatnonzero((rows >= v0) & (rows <= v1))
+    ry = (rows[sel_r] - cam.cy) / cam.focal_px
+    depth = dist / (math.cos(cam.pitch) - ry * math.sin(cam.pitch))  # optical depth of the box's face
+    cols = np.arange(int(np.ceil(u0)), int(np.floor(u1)) + 1)
+    d[np.ix_(sel_r, cols)] = (cam.fb / depth)[:, None]
+    return d
+
+
+def test_plain_floor_gives_nothing():
+    d, rows = floor_map()
+    assert detect(d, CAM, rows).detections == []
+
+
+@pytest.mark.parametrize("step", [1, 4])
+def test_box_on_the_floor_is_an_obstacle_in_the_path(step):
+    d, rows = floor_map(rows=np.arange(0, 480, step))
+    d = paint_box(d, rows, CAM, -0.3, 0.1, 0.0, 0.8, 3.0)
+    dets = detect(d, CAM, rows).detections
+    assert len(dets) == 1
+    ob = dets[0]
+    assert ob.kind == "obstacle" and ob.in_path
+    assert ob.distance_m == pytest.approx(3.0, rel=0.03)
+    assert ob.bearing_deg == pytest.approx(math.degrees(math.atan2(-0.1, 3.0)), abs=1.5)
+    assert ob.side == "centre"
+
+
+def test_box_beside_the_path_is_not_in_it():
+    d, rows = floor_map()
+    d = paint_box(d, rows, CAM, 0.6, 1.0, 0.0, 1.0, 3.0)
+    (ob,) = detect(d, CAM, rows).detections
+    assert not ob.in_path and ob.side == "right"
+
+
+def test_head_height_branch_is_an_overhang():
+    d, rows = floor_map()
+    d = paint_box(d, rows, CAM, -0.8, 0.5, 1.45, 1.6, 3.0)
+    (ob,) = detect(d, CAM, rows).detections
+    assert ob.kind == "overhang" and ob.in_path
+    assert ob.height_lo_m == pytest.approx(1.45, abs=0.05)
+
+
+def test_something_above_the_head_is_ignored():
+    d, rows = floor_map()
+    d = paint_box(d, rows, CAM, -0.8, 0.8, 2.1, 2.3, 3.0)
+    assert detect(d, CAM, rows).detections == []
+
+
+def test_drop_off_where_the_floor_is_lower():
+    d, rows = floor_map()
+    edge = 3.0
+    far = CAM.floor_distance(rows) > edge
+    # beyond the edge the floor is 0.5 m lower: the same rays meet it farther away
+    lower = dataclasses.replace(CAM, height_m=CAM.height_m + 0.5)
+    d[far] = np.repeat(lower.floor_disparity(rows)[:, None], 640, axis=1)[far]
+    d[d <= 0.3] = np.nan
+    (dr,) = detect(d, CAM, rows).detections
+    assert dr.kind == "drop-off" and dr.in_path
+    assert dr.distance_m == pytest.approx(edge, rel=0.05)
+
+
+def test_small_mirror_patch_is_not_a_drop_off():
+    """Glare: a lamp's mirror image looks far below the floor but is small."""
+    d, rows = floor_map()
+    d[400:420, 300:310] = 2.0
+    assert [x.kind for x in detect(d, CAM, rows).detections] == []
+
+
+def test_paper_rule_follows_one_outlier_pixel():
+    d, rows = floor_map()
+    d = paint_box(d, rows, CAM, -0.3, 0.3, 0.0, 1.0, 1.5)
+    box = d >= np.nanmax(d) - 3
+    d[10, 10] = 63.0  # one wrong pixel
+    m_paper = paper_mask(d)
+    m_pct = paper_mask(d, percentile=99.0)
+    assert (m_paper & box).sum() == 0
+    assert (m_pct & box).sum() > 0.9 * box.sum()
+    dets = detect(d, CAM, rows, DetectorParams(rule="percentile")).detections
+    assert any(x.in_path and x.distance_m == pytest.approx(1.5, rel=0.05) for x in dets)
+
+
+def test_paper_rule_on_the_motorcycle_pair():
+    """The issue's measurement: the rule as printed keeps under 1 % of the true nearest objects of
+    StereoBM's map, a percentile for the maximum most of them."""
+    from golden import preset
+    from golden.anchors import run_anchor
+    from golden.io import demo_pair
+
+    cfg = preset("paper")
+    left, right, truth, _ = demo_pair(cfg)
+    near = paper_mask(truth)
+    d = run_anchor("StereoBM", left, right, cfg)[0]
+    recall = lambda m: (m & near).sum() / near.sum()  # noqa: E731
+    assert recall(paper_mask(d)) < 0.02
+    assert recall(paper_mask(d, percentile=99.0)) > 0.7
+
+
+def test_bad_detector_parameters_refused():
+    with pytest.raises(ValueError, match="rule must be one of robust, paper, percentile"):
+        DetectorParams(rule="magic")
+    with pytest.raises(ValueError, match="does not match 3 rows"):
+        detect(np.zeros((4, 640)), CAM, rows=[0, 1, 2])
+
+
+# ---- tracking -----------------------------------------------------------------------------------
+def det(dist, x=0.0, kind="obstacle", bottom=False, bounded=False):
+    b = math.degrees(math.atan2(x, dist))
+    return Detection(kind, dist, x, b, abs(x) < 0.3, (0, 0, 1, 1), 500, 0.1, 0.8, bottom, 1, None, bounded)
+
+
+@pytest.mark.parametrize("fps", [10.0, 30.0])
+def test_time_to_impact_of_an_approach(fps, rng):
+    tr = Tracker(fps)
+    for k in range(int(3 * fps)):
+        t = k / fps
+        states = tr.update([det(6.0 - 1.2 * t + rng.normal(0, 0.05))], t)
+    (s,) = states
+    true_tti = (6.0 - 1.2 * t) / 1.2
+    assert s.confirmed and s.tti_s == pytest.approx(true_tti, rel=0.1)
+
+
+def test_standing_still_and_jitter_give_no_impact(rng):
+    tr = Tracker(10.0)
+    for k in range(40):
+        states = tr.update([det(2.0 + rng.normal(0, 0.05))], k / 10)
+    assert math.isinf(states[0].tti_s)
+
+
+def test_one_frame_blips_are_not_confirmed(rng):
+    tr = Tracker(10.0)
+    confirmed = set()
+    for k in range(40):
+        dets = [det(float(rng.uniform(0.5, 8)), float(rng.uniform(-2, 2)))] if k % 3 == 0 else []
+        confirmed |= {s.id for s in tr.update(dets, k / 10) if s.confirmed}
+    assert not confirmed
+
+
+def test_a_track_leaving_below_the_view_is_predicted():
+    tr = Tracker(10.0)
+    for k in range(20):
+        tr.update([det(4.0 - 0.12 * k, bottom=k == 19)], k / 10)
+    states = tr.update([], 2.0)
+    assert len(states) == 1 and states[0].coasting
+    assert states[0].distance_m == pytest.approx(4.0 - 0.12 * 20, abs=0.05)
+    # a drop-off whose edge is below the view only bounds the distance: the prediction goes on
+    states = tr.update([det(1.9, kind="obstacle", bottom=True, bounded=True)], 2.1)
+    assert states[0].distance_m == pytest.approx(4.0 - 0.12 * 21, abs=0.05)
+
+
+# ---- policy -------------------------------------------------------------------------------------
+def state(id_, tti, bearing=0.0, kind="obstacle", in_path=True, confirmed=True):
+    from golden.obstacles import TrackState
+
+    return TrackState(id_, kind, tti * 1.2, tti, 0.0, bearing, in_path, confirmed, False, None, False, None)
+
+
+def test_policy_rate_pan_and_silence():
+    p = Policy()
+    assert p.rate(4.0, "obstacle") == pytest.approx(1.0) and p.rate(0.2, "obstacle") == pytest.approx(8.0)
+    assert p.rate(0.2, "overhang") == pytest.approx(1 / (3 * 0.07))  # the burst caps the rate
+    assert p.gains(0.0) == (1.0, 1.0) and p.gains(25.0) == (0.0, 1.0) and p.gains(-12.5) == (1.0, 0.5)
+    wp = WarningPolicy()
+    fw = wp.step([state(1, 6.0), state(2, 2.0, in_path=False), state(3, 1.0, confirmed=False)])
+    assert fw.warnings == [] and fw.left.rate_hz == 0 and fw.right.rate_hz == 0
+
+
+def test_policy_hysteresis():
+    wp = WarningPolicy()
+    assert wp.step([state(1, 4.3)]).warnings == []        # not yet: 4 s starts a warning
+    assert len(wp.step([state(1, 3.9)]).warnings) == 1
+    assert len(wp.step([state(1, 4.3)]).warnings) == 1    # ... and it lasts up to 4.5 s
+    assert wp.step([state(1, 4.6)]).warnings == []
+
+
+def test_several_warnings_each_channel_its_most_urgent():
+    wp = WarningPolicy()
+    fw = wp.step([state(1, 1.0, bearing=30.0), state(2, 3.0, bearing=-30.0), state(3, 2.0, kind="drop-off")])
+    assert fw.right_track == 1 and fw.right.rate_hz == pytest.approx(4.0)
+    assert fw.right.taps == TAPS["obstacle"]
+    assert fw.left_track == 3 and fw.left.taps == TAPS["drop-off"] and fw.left_kind == "drop-off"
+
+
+def test_wav_taps_in_the_right_ear(tmp_path):
+    wp = WarningPolicy()
+    frames = [wp.step([state(1, 2.0 - 0.1 * k, bearing=30.0)]) for k in range(10)]
+    path = tmp_path / "w.wav"
+    summary = render_wav(str(path), frames, [k / 10 for k in range(10)], 1.0)
+    assert summary["left_taps"] == 0 and summary["right_taps"] >= 2
+    with wave.open(str(path)) as w:
+        assert w.getnchannels() == 2 and w.getframerate() == 16000
+        pcm = np.frombuffer(w.readframes(w.getnframes()), "<i2").reshape(-1, 2)
+    assert np.abs(pcm[:, 0]).max() == 0 and np.abs(pcm[:, 1]).max() > 10000

@@ -1,0 +1,175 @@
+"""``seeing-eye warn``: outputs on small rendered scenes, and refusals of bad input (exit 2, one line,
+no output left behind)."""
+
+import json
+import os
+import shutil
+import wave
+
+import cv2
+import pytest
+
+from golden.camera import Camera
+from golden.scenes import make_scene, write_sequence
+from sim.cli import main
+
+SMALL = Camera().scaled(160, 120)
+
+
+def run(argv, capsys):
+    code = main(argv)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.fixture(scope="module")
+def frames(tmp_path_factory):
+    """Eight 160x120 frames of the bin scene, as a user would have them on disk."""
+    d = tmp_path_factory.mktemp("seq")
+    sc = make_scene("bin", seed=4, fps=10, camera=SMALL, duration_s=0.7)
+    write_sequence(sc, str(d))
+    return d
+
+
+@pytest.fixture(autouse=True)
+def quiet(monkeypatch):
+    monkeypatch.setenv("SEEING_EYE_PROGRESS", "0")
+
+
+def check_outputs(out: os.PathLike, n: int):
+    names = {p.name for p in out.iterdir()}
+    assert {"warnings.json", "warnings.wav", "strip.png"} <= names
+    assert names & {"annotated.mp4", "annotated.gif"}
+    doc = json.loads((out / "warnings.json").read_text())
+    assert len(doc["frames"]) == n and doc["camera"]["focal_px"] == pytest.approx(125.0)
+    for fr in doc["frames"]:
+        assert set(fr["channels"]) == {"left", "right"}
+        assert {"rate_hz", "intensity", "taps", "kind"} <= set(fr["channels"]["left"])
+        for ob in fr["obstacles"]:
+            assert {"bearing_deg", "side", "distance_m", "tti_s", "kind", "in_path", "warned"} <= set(ob)
+            assert ob["kind"] in ("obstacle", "overhang", "drop-off")
+    with wave.open(str(out / "warnings.wav")) as w:
+        assert w.getnchannels() == 2 and w.getnframes() == pytest.approx(16000 * n / doc["fps"], abs=2)
+    return doc
+
+
+def test_folders_with_the_golden_matcher(frames, tmp_path, capsys):
+    out = tmp_path / "o"
+    code, stdout, err = run(["warn", "--left", str(frames / "left"), "--right", str(frames / "right"),
+                             "--matcher", "segment", "--line-step", "8", "--out", str(out)], capsys)
+    assert code == 0, err
+    doc = check_outputs(out, 8)
+    assert doc["matcher"] == "segment" and doc["line_step"] == 8
+    assert json.loads(stdout.splitlines()[0])["frames"] == 8
+
+
+def test_video_input_and_camera_options(frames, tmp_path, capsys):
+    vids = {}
+    for side in ("left", "right"):
+        path = tmp_path / f"{side}.avi"
+        w = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 10, (160, 120))
+        for f in sorted((frames / side).iterdir()):
+            w.write(cv2.imread(str(f)))
+        w.release()
+        vids[side] = path
+    out = tmp_path / "o"
+    code, _, err = run(["warn", "--left", str(vids["left"]), "--right", str(vids["right"]), "--matcher", "bm",
+                        "--focal-px", "125", "--baseline-m", "0.06", "--camera-height-m", "1.6", "--out",
+                        str(out)], capsys)
+    assert code == 0, err
+    doc = check_outputs(out, 8)
+    assert doc["fps"] == pytest.approx(10.0)
+
+
+def test_scene_with_truth(tmp_path, capsys):
+    out = tmp_path / "o"
+    code, stdout, err = run(["warn", "--scene", "step", "--size", "160x120", "--max-frames", "6", "--matcher",
+                             "bm", "--out", str(out)], capsys)
+    assert code == 0, err
+    doc = check_outputs(out, 6)
+    assert doc["evaluation"]["summary"]["hazards"][0]["name"] == "stair down"
+    assert (out / "frames" / "left" / "0005.png").exists() and (out / "frames" / "truth.json").exists()
+
+
+def test_evaluate_small(tmp_path, capsys):
+    out = tmp_path / "e"
+    code, stdout, err = run(["warn", "--evaluate", "--matcher", "truth", "--eval-scenes", "bin",
+                             "--eval-fps", "10", "--max-frames", "5", "--line-step", "16", "--cache", "",
+                             "--out", str(out)], capsys)
+    assert code == 0, err
+    assert "| truth | robust | 10 |" in stdout and "| truth | paper | 10 |" in stdout
+    rows = json.loads((out / "evaluation.json").read_text())
+    assert {r["rule"] for r in rows} == {"robust", "paper"}
+    assert "in-path warned >= 2 s" in (out / "evaluation.md").read_text()
+
+
+def refused(argv, capsys, out, fragment):
+    code, _, err = run(argv + ["--out", str(out)], capsys)
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("seeing-eye warn: error: ") and fragment in lines[0], err
+    assert not out.exists()
+
+
+def test_mismatched_frame_counts(frames, tmp_path, capsys):
+    short = tmp_path / "short"
+    shutil.copytree(frames / "right", short)
+    (short / "0007.png").unlink()
+    refused(["warn", "--left", str(frames / "left"), "--right", str(short)], capsys, tmp_path / "o",
+            "left has 8 frames but right has 7")
+
+
+def test_missing_and_unreadable_frames(frames, tmp_path, capsys):
+    refused(["warn", "--left", str(tmp_path / "nope"), "--right", str(frames / "right")], capsys,
+            tmp_path / "o", "no such file or folder")
+    bad = tmp_path / "bad"
+    shutil.copytree(frames / "left", bad)
+    (bad / "0003.png").write_text("not a picture")
+    refused(["warn", "--left", str(bad), "--right", str(frames / "right"), "--matcher", "bm"], capsys,
+            tmp_path / "o", "0003.png: not an image OpenCV can read")
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    refused(["warn", "--left", str(empty), "--right", str(frames / "right")], capsys, tmp_path / "o",
+            "no image files")
+
+
+@pytest.mark.parametrize("opts, fragment", [
+    (["--focal-px", "-500"], "--focal-px -500.0: must be a positive number"),
+    (["--baseline-m", "0"], "--baseline-m 0.0: must be a positive number"),
+    (["--camera-height-m", "nan"], "--camera-height-m nan: must be a positive number"),
+    (["--horizon-row", "-5000"], "camera: horizon row -5000.0 implies a pitch of"),
+    (["--fps", "0"], "--fps 0.0: must be a positive number"),
+    (["--matcher", "magic"], "--matcher 'magic': choose one of"),
+])
+def test_impossible_parameters(frames, tmp_path, capsys, opts, fragment):
+    refused(["warn", "--left", str(frames / "left"), "--right", str(frames / "right")] + opts, capsys,
+            tmp_path / "o", fragment)
+
+
+def test_input_modes_are_exclusive(frames, tmp_path, capsys):
+    refused(["warn", "--scene", "bin", "--left", str(frames / "left")], capsys, tmp_path / "o",
+            "give --left and --right, or --scene NAME, or --evaluate")
+    refused(["warn", "--scene", "garden"], capsys, tmp_path / "o", "--scene 'garden': choose one of")
+    refused(["warn", "--scene", "bin", "--size", "150x100"], capsys, tmp_path / "o", "multiple of 20")
+
+
+def test_different_sizes_refused(frames, tmp_path, capsys):
+    big = tmp_path / "big"
+    shutil.copytree(frames / "right", big)
+    img = cv2.imread(str(big / "0002.png"))
+    cv2.imwrite(str(big / "0002.png"), cv2.resize(img, (200, 120)))
+    refused(["warn", "--left", str(frames / "left"), "--right", str(big), "--matcher", "bm"], capsys,
+            tmp_path / "o", "frame 2: left is 160x120 but right is 200x120")
+
+
+def test_nothing_left_in_an_existing_folder(frames, tmp_path, capsys):
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "keep.txt").write_text("mine")
+    bad = tmp_path / "bad"
+    shutil.copytree(frames / "left", bad)
+    (bad / "0006.png").write_bytes(b"\x89PNG broken")
+    code, _, err = run(["warn", "--left", str(bad), "--right", str(frames / "right"), "--matcher", "bm",
+                        "--out", str(out)], capsys)
+    assert code == 2 and "0006.png" in err
+    assert sorted(p.name for p in out.iterdir()) == ["keep.txt"]
