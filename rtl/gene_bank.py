@@ -27,7 +27,8 @@ class GeneBank(wiring.Component):
 
     Storage: ``ceil(n_genes / 8)`` block RAMs side by side, RAM b holding genes 8b .. 8b + 7 of every
     citizen (64-bit words for the paper's 8-bit genes), all at the same address, so one access
-    reaches all genes of a citizen.
+    reaches all genes of a citizen. On a Virtex-4 each 64-bit RAM takes two RAMB16s: their ports are
+    at most 36 bits wide.
 
     Write: in a cycle with ``w_en``, gene g of citizen ``addr_in`` becomes ``w_data[g]`` where
     ``w_mask[g]`` is set; genes with a clear mask bit keep their value (the segment GA rewrites single
@@ -35,15 +36,22 @@ class GeneBank(wiring.Component):
 
     Read: ``addr_out`` = ``rnd10`` if ``sel_random`` else ``c_addr_in`` (figure 7's 2:1 multiplexer:
     a random citizen from the Rnd10 register, or a specific one), and ``r_data`` in the next cycle is
-    citizen ``addr_out``. Latency 1, one read and one write per cycle, any addresses.
+    citizen ``addr_out``. Latency 1, one read and one write per cycle, at any addresses below ``depth``.
 
     Read during write (the same citizen read and written in one cycle): write-first, the read returns
-    the genes as they are after the write (the masked genes new, the others old). Block RAM ports
-    are read-first across ports, so this is a bypass in the fabric: a comparison of the two addresses
-    and a register of the written genes.
+    the genes as they are after the write (the masked genes new, the others old). A block RAM
+    cannot pass the data written on one port to a read on its other port in the same cycle, so this
+    is a bypass in the fabric: a comparison of the two addresses and a register of the genes written.
 
     Contents: all genes are 0 after configuration; reset does not change the contents (block RAM)
     nor ``r_data``, which always shows the last citizen read.
+
+    Parameters
+    ----------
+    cfg : Config
+        Genes per citizen and their width.
+    depth : int, keyword-only
+        Citizens held (default ``cfg.population``); at least the population, which Rnd10 spans.
     """
 
     def __init__(self, cfg: Config, *, depth: int | None = None):

@@ -99,6 +99,13 @@ class LeftLineMemory(wiring.Component):
 
     Reset: synchronous; forgets the open line (the next line must start with ``first``) and clears
     ``written``. The RAM contents and the read data registers are not reset.
+
+    Parameters
+    ----------
+    cfg : Config
+        Line width and pixel width.
+    lanes : int, keyword-only
+        Read ports (default ``cfg.lanes``); ``ceil(lanes / 2)`` block RAMs.
     """
 
     def __init__(self, cfg: Config, *, lanes: int | None = None):
@@ -154,6 +161,13 @@ class RightLineMemory(wiring.Component):
     write (reliable on Virtex-4 with the write port in READ_FIRST mode).
 
     Reset: as :class:`LeftLineMemory`.
+
+    Parameters
+    ----------
+    cfg : Config
+        Line width and pixel width.
+    lanes : int, keyword-only
+        Pixels per word (default ``cfg.lanes``); must divide the line width.
     """
 
     def __init__(self, cfg: Config, *, lanes: int | None = None):

@@ -240,3 +240,17 @@ def test_gene_bank(sim, request):
     cfg = Config()
     bank = GeneBank(cfg)
     run_block(sim, request, bank, "gene_bank", "test_gene_bank", cfg, GENE_BANK_DEPTH=bank.depth)
+
+
+def test_gene_bank_refuses_bad_parameters():
+    from rtl.gene_bank import GeneBank
+
+    cfg = Config()
+    assert GeneBank(cfg).depth == cfg.population and GeneBank(cfg).rams == 4
+    assert GeneBank(cfg, depth=16).depth == 16
+    for bad in (9, 0, "10", True):
+        with pytest.raises(ValueError, match=r"^depth must be an integer of at least the population 10 "
+                                             rf"\(Rnd10 addresses any citizen\), not {bad!r}$"):
+            GeneBank(cfg, depth=bad)
+    with pytest.raises(TypeError, match=r"^cfg must be a golden.config.Config, not None$"):
+        GeneBank(None)

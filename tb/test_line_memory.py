@@ -378,3 +378,19 @@ def test_line_memory(kind, sim, request):
     cls = LeftLineMemory if kind == "left" else RightLineMemory
     run_block(sim, request, cls(cfg), f"{kind}_line_memory", "test_line_memory", cfg,
               LINE_MEMORY=kind, LINE_MEMORY_LANES=str(cfg.lanes))
+
+
+def test_line_memory_refuses_bad_parameters():
+    from rtl.line_memory import LeftLineMemory, RightLineMemory
+
+    cfg = Config()
+    for cls in (LeftLineMemory, RightLineMemory):
+        assert cls(cfg).lanes == cfg.lanes
+        for bad in (0, -2, True, 2.0):
+            with pytest.raises(ValueError, match=rf"^lanes must be a positive integer, not {bad!r}$"):
+                cls(cfg, lanes=bad)
+        with pytest.raises(TypeError):
+            cls(cfg, 4)  # lanes is keyword-only
+    with pytest.raises(ValueError, match=r"^lanes 7 must divide the line width 640$"):
+        RightLineMemory(cfg, lanes=7)
+    assert LeftLineMemory(cfg, lanes=7).copies == 4

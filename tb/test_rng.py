@@ -390,3 +390,10 @@ def test_rng(sim, request):
 
     cfg = Config()
     run_block(sim, request, RandomSource(cfg), "random_source", "test_rng", cfg)
+
+
+def test_rng_refuses_bad_parameters():
+    from rtl.rng import RandomSource
+
+    with pytest.raises(TypeError, match=r"^cfg must be a golden.config.Config, not 'paper'$"):
+        RandomSource("paper")
