@@ -471,9 +471,10 @@ def _run_evaluate(args) -> int:
                                                   "horizon_row")):
         cam = _camera(args, 640, 480)
     with output_folder(args.out) as stage:
-        rows = evaluate(matchers=matchers, rules=("robust", "paper"), scenes=scenes, fps_list=fps_list,
-                        seed=args.seed, line_step=args.line_step, cache=args.cache or None, camera=cam,
-                        max_frames=args.max_frames, log=lambda s: print(s, file=sys.stderr))
+        rows = evaluate(matchers=matchers, rules=("robust", "paper", "percentile"), scenes=scenes,
+                        fps_list=fps_list, seed=args.seed, line_step=args.line_step,
+                        cache=args.cache or None, camera=cam, max_frames=args.max_frames,
+                        log=lambda s: print(s, file=sys.stderr))
         table = summary_table(rows)
         with open(os.path.join(stage, "evaluation.md"), "w") as f:
             f.write(table + "\n" + detail_table(rows))

@@ -99,7 +99,7 @@ def test_evaluate_small(tmp_path, capsys):
     assert code == 0, err
     assert "| truth | robust | 10 |" in stdout and "| truth | paper | 10 |" in stdout
     rows = json.loads((out / "evaluation.json").read_text())
-    assert {r["rule"] for r in rows} == {"robust", "paper"}
+    assert {r["rule"] for r in rows} == {"robust", "paper", "percentile"}
     assert "in-path warned >= 2 s" in (out / "evaluation.md").read_text()
 
 
