@@ -53,7 +53,7 @@ def block_resources(cfg: Config, build: Path) -> list[tuple[str, str, str, dict]
     for name, cls, what, note in BLOCKS:
         workdir = build / name
         workdir.mkdir(parents=True, exist_ok=True)
-        res = synthesize(write_verilog(cls(cfg), name, workdir), name, workdir, options="-flatten")
+        res = synthesize(write_verilog(cls(cfg), name, workdir), name, workdir)
         print(f"{name}: " + ", ".join(f"{c} {res[c]}" for c in COLUMNS), flush=True)
         rows.append((name, what, note, res))
     return rows

@@ -16,6 +16,17 @@ if ! command -v iverilog >/dev/null 2>&1; then
     exit 1
   fi
 fi
+if [ ! -f /usr/include/lz4.h ]; then
+  # Verilator's FST waveform writer (WAVES=1) includes lz4.h
+  echo "install: lz4.h not found; installing liblz4-dev for Verilator's FST waveforms"
+  if command -v apt-get >/dev/null 2>&1; then
+    sudo_cmd=""
+    [ "$(id -u)" -ne 0 ] && sudo_cmd="sudo"
+    $sudo_cmd apt-get install -y -qq liblz4-dev || $sudo_cmd sh -c "apt-get update -qq && apt-get install -y -qq liblz4-dev"
+  else
+    echo "install: no apt-get; WAVES=1 on Verilator needs liblz4-dev" >&2
+  fi
+fi
 if ! command -v g++ >/dev/null 2>&1 || ! command -v make >/dev/null 2>&1; then
   echo "install: Verilator needs g++ and make" >&2
   exit 1

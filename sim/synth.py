@@ -39,13 +39,14 @@ def _yosys() -> str:
 def synthesize(verilog_path: Path, top: str, workdir: Path, options: str = "") -> dict:
     """Map ``top`` of a Verilog file to Virtex-4 cells; returns the cell counts and logic levels.
 
-    ``options`` are extra ``synth_xilinx`` options (e.g. ``-nodsp``)."""
+    The design is flattened, so the statistics count every cell once. ``options`` are extra
+    ``synth_xilinx`` options (e.g. ``-nodsp``)."""
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     stat, ltp = workdir / f"{top}.stat.txt", workdir / f"{top}.ltp.txt"
     source = workdir / f"{top}.synth.v"
     source.write_text(synthesizable(Path(verilog_path).read_text()))
-    script = (f"read_verilog {source.resolve()}; synth_xilinx -family xc4v {options} -top {top}; "
+    script = (f"read_verilog {source.resolve()}; synth_xilinx -family xc4v -flatten {options} -top {top}; "
               f"tee -q -o {stat} stat; write_verilog -noattr {workdir / (top + '.mapped.v')}; "
               f"delete {_SEQUENTIAL}; tee -q -o {ltp} ltp")
     log = workdir / f"{top}.yosys.log"
