@@ -3,10 +3,8 @@
 Usage: ``.venv/bin/python scripts/block_resources.py [--out docs/blocks.md] [--build build/resources]``
 
 Each block is elaborated with the default :class:`golden.config.Config`, its Verilog written into
-``build/resources/<block>/`` and synthesized by :func:`sim.synth.synthesize` with ``-flatten``:
-with a hierarchy (the random source's FIFO is a submodule), :func:`sim.synth.summarize` would count
-every submodule twice (its own section of ``stat`` and the design-hierarchy total), and ``ltp``
-cannot follow a path across a module boundary.
+``build/resources/<block>/`` and synthesized by :func:`sim.synth.synthesize`, which flattens the
+design so that every cell is counted once and ``ltp`` can follow paths across module boundaries.
 """
 
 from __future__ import annotations
