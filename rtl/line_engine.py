@@ -74,23 +74,37 @@ class LineEngine(wiring.Component):
         pixels per beat, beat j holding matcher pixels j*lanes .. j*lanes + lanes - 1 (the mirrored
         line: matcher pixel x is camera pixel W-1-x), W/lanes beats on consecutive cycles.
 
-    The line memories must not be written while ``busy``. ``state`` exposes the one-hot control
-    state for tests and debugging.
+    Line memories: with ``banks=1`` the line memories must not be written while ``busy``. With
+    ``banks=2`` there are two pairs: lines are written alternately into pair 0 and pair 1 (a line
+    claims its pair with its first pixel; both cameras' lines must arrive in step), and ``start``
+    matches the oldest complete line, so the next line can arrive while one is matched. The pair is
+    free again when its line has been matched to the end. ``line_ready`` says a pair is unclaimed
+    (a line may begin), ``lines_waiting`` counts complete lines not yet started.
+    ``camera_order`` sends the disparity in camera order instead (beat j holds camera pixels
+    j*lanes .. j*lanes + lanes - 1, i.e. matcher pixels W-1-j*lanes down to W-lanes-j*lanes).
+
+    ``state`` exposes the one-hot control state for tests and debugging.
     """
 
-    def __init__(self, cfg: Config, *, tag_bits: int = 4):
+    def __init__(self, cfg: Config, *, tag_bits: int = 4, banks: int = 1, camera_order: bool = False):
         if cfg.algorithm == "segment" and cfg.seed_prev_line and cfg.seed_lag != 1:
             raise ValueError(f"the engine keeps one previous line; seed_lag must be 1, not {cfg.seed_lag}")
         if cfg.population > (1 << tag_bits):
             raise ValueError(f"tag_bits {tag_bits} cannot name {cfg.population} citizens")
+        if banks not in (1, 2):
+            raise ValueError(f"banks must be 1 or 2, not {banks!r}")
         self._cfg = cfg
         self._tag_bits = tag_bits
+        self._banks = banks
+        self._camera_order = camera_order
         px = pixel_layout(cfg)
         super().__init__({
             "left_pixels": In(strobe(px)),
             "right_pixels": In(strobe(px)),
             "left_written": Out(1),
             "right_written": Out(1),
+            "line_ready": Out(1),
+            "lines_waiting": Out(range(3)),
             "rnd": In(stream.Signature(unsigned(8))),
             "rnd_level": Out(range(cfg.fifo_depth + 1)),
             "rnd_almost_empty": Out(1),
@@ -117,19 +131,13 @@ class LineEngine(wiring.Component):
         m.submodules.rng = rng = RandomSource(cfg)
         m.submodules.bank = bank = GeneBank(cfg)
         m.submodules.fit = fit = Fitness(cfg, tag_bits=self._tag_bits)
-        m.submodules.lmem = lmem = LeftLineMemory(cfg)
-        m.submodules.rmem = rmem = RightLineMemory(cfg)
         m.submodules.create = create = CreateGene(cfg)
         m.submodules.ctl = ctl = Control()
         st, cond = ctl.state, ctl.cond
 
-        wiring.connect(m, wiring.flipped(self.left_pixels), rmem.i)
-        wiring.connect(m, wiring.flipped(self.right_pixels), lmem.i)
-        wiring.connect(m, fit.left, lmem.r)
-        wiring.connect(m, fit.right, rmem.r)
         wiring.connect(m, wiring.flipped(self.rnd), rng.i)
+        self._line_memories(m, fit, st)
         m.d.comb += [
-            self.left_written.eq(rmem.written), self.right_written.eq(lmem.written),
             self.rnd_level.eq(rng.level), self.rnd_almost_empty.eq(rng.almost_empty),
             self.state.eq(st), fit.threshold.eq(cfg.good_threshold),
             create.rnd.value.eq(rng.rnd256.value), create.rnd.valid.eq(rng.rnd256.valid),
@@ -192,9 +200,12 @@ class LineEngine(wiring.Component):
         nxt = [d.best[k + 1] for k in range(n - 1)] + [d.best[n - 1]]  # d_n holds d_(n-1)
         m.d.comb += [g0.eq(Array(d.best[k] for k in range(n))[seg_i]), g1.eq(Array(nxt)[seg_i])]
         disp = Signal(disparity_layout(cfg))
+        rev = self._camera_order
         for r in range(lanes):
             rr = sub * lanes + r if per_seg > 1 else Const(r)
-            m.d.sync += disp[r].eq(g0 * msp + (g1 - g0) * rr)
+            m.d.sync += disp[lanes - 1 - r if rev else r].eq(g0 * msp + (g1 - g0) * rr)
+        first_seg, first_sub = (n - 1, per_seg - 1) if rev else (0, 0)
+        step_seg = -1 if rev else 1
         emitting = st.OUT & (d.ph == 2)
         m.d.sync += self.disp.valid.eq(emitting)
         m.d.comb += [self.disp.payload.eq(disp), self.done.eq(st.OUT & (d.ph == 3)),
@@ -206,20 +217,80 @@ class LineEngine(wiring.Component):
             with m.Elif(d.ph == 1):
                 if paper:  # r_data holds the best citizen of the last evaluation
                     m.d.sync += d.best.eq(bank.r_data)
-                m.d.sync += [d.ph.eq(2), beat.eq(0), seg_i.eq(0), sub.eq(0)]
+                m.d.sync += [d.ph.eq(2), beat.eq(0), seg_i.eq(first_seg), sub.eq(first_sub)]
             with m.Elif(d.ph == 2):
                 m.d.sync += beat.eq(beat + 1)
                 if per_seg > 1:
-                    m.d.sync += sub.eq(Mux(sub == per_seg - 1, 0, sub + 1))
-                    with m.If(sub == per_seg - 1):
-                        m.d.sync += seg_i.eq(seg_i + 1)
+                    wrap = sub == (0 if rev else per_seg - 1)
+                    m.d.sync += sub.eq(Mux(wrap, first_sub, sub + step_seg))
+                    with m.If(wrap):
+                        m.d.sync += seg_i.eq(seg_i + step_seg)
                 else:
-                    m.d.sync += seg_i.eq(seg_i + 1)
+                    m.d.sync += seg_i.eq(seg_i + step_seg)
                 with m.If(beat == beats - 1):
                     m.d.sync += d.ph.eq(3)
             with m.Else():  # the last beat is on disp; done
                 m.d.sync += d.ph.eq(0)
         return m
+
+    # ---- line memories ------------------------------------------------------------------------
+    def _line_memories(self, m, fit, st):
+        """One or two pairs of Left/Right line memories; the fitness module reads the active pair."""
+        cfg = self._cfg
+        pairs = []
+        for k in range(self._banks):
+            lmem, rmem = LeftLineMemory(cfg), RightLineMemory(cfg)
+            m.submodules[f"lmem{k}"], m.submodules[f"rmem{k}"] = lmem, rmem
+            pairs.append((lmem, rmem))
+        if self._banks == 1:
+            lmem, rmem = pairs[0]
+            wiring.connect(m, wiring.flipped(self.left_pixels), rmem.i)
+            wiring.connect(m, wiring.flipped(self.right_pixels), lmem.i)
+            wiring.connect(m, fit.left, lmem.r)
+            wiring.connect(m, fit.right, rmem.r)
+            m.d.comb += [self.left_written.eq(rmem.written), self.right_written.eq(lmem.written),
+                         self.line_ready.eq(st.IDLE), self.lines_waiting.eq(0)]
+            return
+        # a line claims the next pair with its first pixel (the pairs alternate) and frees it when
+        # the engine has matched it; a complete line waits in its pair for ``start``
+        wsel = Signal()   # the pair the line being written goes to
+        nxt = Signal()    # the pair the next line goes to
+        rsel = Signal()   # the pair the engine matches
+        nsel = Signal()   # the pair the next start matches
+        claimed = Signal(2)
+        full = Signal(2)  # a complete line, not yet matched to the end
+        lw, rw = Signal(), Signal()  # the Left / Right memory of pair wsel has its whole line
+        first_px = self.left_pixels.valid & self.left_pixels.payload.first
+        cur = Signal()
+        m.d.comb += cur.eq(Mux(first_px, nxt, wsel))
+        with m.If(first_px):
+            m.d.sync += [wsel.eq(nxt), nxt.eq(~nxt), claimed.bit_select(nxt, 1).eq(1)]
+        for k, (lmem, rmem) in enumerate(pairs):
+            m.d.comb += [
+                rmem.i.valid.eq(self.left_pixels.valid & (cur == k)),
+                rmem.i.payload.eq(self.left_pixels.payload),
+                lmem.i.valid.eq(self.right_pixels.valid & (cur == k)),
+                lmem.i.payload.eq(self.right_pixels.payload),
+                lmem.r.addr.eq(fit.left.addr), rmem.r.addr.eq(fit.right.addr),
+            ]
+        m.d.comb += [
+            fit.left.data.eq(Mux(rsel, pairs[1][0].r.data, pairs[0][0].r.data)),
+            fit.right.data.eq(Mux(rsel, pairs[1][1].r.data, pairs[0][1].r.data)),
+            self.left_written.eq(Mux(wsel, pairs[1][1].written, pairs[0][1].written)),
+            self.right_written.eq(Mux(wsel, pairs[1][0].written, pairs[0][0].written)),
+            self.line_ready.eq(~claimed.all()),
+        ]
+        got_l = lw | self.right_written
+        got_r = rw | self.left_written
+        with m.If(got_l & got_r):
+            m.d.sync += [lw.eq(0), rw.eq(0), full.bit_select(wsel, 1).eq(1)]
+        with m.Else():
+            m.d.sync += [lw.eq(got_l), rw.eq(got_r)]
+        with m.If(st.IDLE & self.start):
+            m.d.sync += [rsel.eq(nsel), nsel.eq(~nsel)]
+        with m.If(self.done):
+            m.d.sync += [full.bit_select(rsel, 1).eq(0), claimed.bit_select(rsel, 1).eq(0)]
+        m.d.comb += self.lines_waiting.eq(full[0] + full[1] - ~st.IDLE)
 
     # ---- the paper's GA (section 3.1, figure 3) ---------------------------------------------
     def _paper(self, m, cfg, ctl, bank, fit, create, rng, d):

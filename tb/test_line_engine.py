@@ -32,7 +32,7 @@ except ImportError:  # pragma: no cover
     cocotb = None
 
 
-def harness(cfg: Config):
+def harness(cfg: Config, banks: int = 1):
     from rtl.common import strobe
     from rtl.line_engine import LineEngine, disparity_layout
     from rtl.operators import citizen_layout
@@ -59,7 +59,7 @@ def harness(cfg: Config):
 
         def elaborate(self, platform):
             m = Module()
-            m.submodules.engine = eng = LineEngine(cfg)
+            m.submodules.engine = eng = LineEngine(cfg, banks=banks)
             m.submodules.host = host = HostRandom()
             wiring.connect(m, host.o, eng.rnd)
             wiring.connect(m, wiring.flipped(self.left_pixels), eng.left_pixels)
@@ -337,23 +337,26 @@ def engine_cfg(name: str) -> Config:
 
 
 CASES = [
-    # (simulator, configuration, lines): 20 real lines per mode on Verilator; Icarus, about 100x
-    # slower, runs a few lines per mode here and 20 in the slow suite (test_line_engine_icarus_20)
-    ("verilator", "paper", list(range(10, 480, 24))),
-    ("verilator", "segment", list(range(200, 220))),
-    ("verilator", "stop", [100, 300]),
-    ("icarus", "paper", [250]),
-    ("icarus", "segment", [300, 301, 302]),
+    # (simulator, configuration, lines, cocotb tests): 20 real lines per mode and every check on
+    # Verilator; Icarus, about 100x slower, runs one full 100-generation paper line, the segment
+    # checks and an early stop here, and 20 lines per mode in the slow suite (test_line_engine_icarus_20)
+    ("verilator", "paper", list(range(10, 480, 24)), None),
+    ("verilator", "segment", list(range(200, 220)), None),
+    ("verilator", "stop", [100, 300], None),
+    ("icarus", "paper", [250], "check_real_lines"),
+    ("icarus", "segment", [300, 301, 302], None),
+    ("icarus", "stop", [100], "check_real_lines"),
 ]
 
 
-@pytest.mark.parametrize("sim,cfg_name,lines", CASES, ids=[f"{c[1]}-{c[0]}" for c in CASES])
-def test_line_engine(sim, cfg_name, lines, request, tmp_path):
+@pytest.mark.parametrize("sim,cfg_name,lines,tests", CASES, ids=[f"{c[1]}-{c[0]}" for c in CASES])
+def test_line_engine(sim, cfg_name, lines, tests, request, tmp_path):
     cfg = engine_cfg(cfg_name)
     stats = tmp_path / "stats.json"
-    run_block(sim, request, harness(cfg), "engine_harness", "test_line_engine", cfg,
+    run_block(sim, request, harness(cfg), "engine_harness", "test_line_engine", cfg, testcase=tests,
               ENGINE_LINES=lines, ENGINE_STATS=str(stats))
-    print(stats.read_text())
+    if stats.exists():
+        print(stats.read_text())
 
 
 @pytest.mark.slow

@@ -1,0 +1,124 @@
+// Full-frame co-simulation harness (testbench code, not part of the design).
+//
+// Plays the two cameras from image files and the host from the documented random generator, and
+// records every disparity beat and every line's statistics into a text file, so that the simulator
+// runs at its own speed: neither cocotb nor the C++ main below touch the design once a frame runs.
+//
+// Plusargs: +left=FILE +right=FILE (one hex byte per line, row-major, HEIGHT x WIDTH), +out=FILE,
+// +seed=N, +sel_start=N +sel_stop=N +sel_step=N, +lines=N (how many lines the selection holds).
+// The camera sends the lines of one frame in order, each as soon as the design's line_ready allows,
+// one pixel per clock on both cameras at once.
+`timescale 1ns/1ps
+module cosim_tb #(parameter WIDTH = 640, parameter HEIGHT = 480, parameter DISP_BITS = 240,
+                  parameter PAYLOAD_BITS = 262, parameter GEN_BITS = 7, parameter COST_BITS = 26,
+                  parameter LEVEL_BITS = 14) (
+    input  wire        clk,
+    input  wire        rst,
+    input  wire        run,
+    output reg         frame_done,
+    output reg  [31:0] frame_cycles,
+    output reg  [15:0] lines_done
+);
+    reg [7:0] left_img  [0:WIDTH*HEIGHT-1];
+    reg [7:0] right_img [0:WIDTH*HEIGHT-1];
+    reg [1023:0] left_file, right_file, out_file;
+    integer fd, seed, sel_start, sel_stop, sel_step, n_lines;
+    initial begin
+        if (!$value$plusargs("left=%s", left_file)) $fatal(1, "cosim_tb: +left=FILE missing");
+        if (!$value$plusargs("right=%s", right_file)) $fatal(1, "cosim_tb: +right=FILE missing");
+        if (!$value$plusargs("out=%s", out_file)) $fatal(1, "cosim_tb: +out=FILE missing");
+        if (!$value$plusargs("seed=%d", seed)) seed = 0;
+        if (!$value$plusargs("sel_start=%d", sel_start)) sel_start = 0;
+        if (!$value$plusargs("sel_stop=%d", sel_stop)) sel_stop = HEIGHT;
+        if (!$value$plusargs("sel_step=%d", sel_step)) sel_step = 1;
+        if (!$value$plusargs("lines=%d", n_lines)) n_lines = HEIGHT;
+        $readmemh(left_file, left_img);
+        $readmemh(right_file, right_img);
+        fd = $fopen(out_file, "w");
+        if (fd == 0) $fatal(1, "cosim_tb: cannot write the output file");
+    end
+
+    // ---- the cameras ----
+    reg        sending;
+    reg        frame_sent;
+    reg [15:0] y;
+    reg [15:0] x;
+    wire       line_ready;
+    wire       pix_valid = sending;
+    wire [31:0] addr = y * WIDTH + x;
+    wire       first = (x == 0);
+    wire       last = (x == WIDTH - 1);
+    wire       frame = (y == 0) && first;
+    wire [10:0] left_payload  = {frame, last, first, left_img[addr]};
+    wire [10:0] right_payload = {frame, last, first, right_img[addr]};
+    always @(posedge clk) begin
+        if (rst) begin
+            sending <= 1'b0; frame_sent <= 1'b0; y <= 16'd0; x <= 16'd0;
+        end else if (run && !frame_sent) begin
+            if (!sending) begin
+                if (line_ready) sending <= 1'b1;
+            end else if (last) begin
+                sending <= 1'b0; x <= 16'd0;
+                if (y == HEIGHT - 1) frame_sent <= 1'b1; else y <= y + 16'd1;
+            end else begin
+                x <= x + 16'd1;
+            end
+        end
+    end
+
+    // ---- the design ----
+    wire        rnd_valid, rnd_ready;
+    wire [7:0]  rnd_payload;
+    wire        line_start, line_done, disp_valid, busy, rnd_almost_empty;
+    wire [15:0] line_index;
+    wire [PAYLOAD_BITS-1:0] disp_payload;
+    wire [31:0] line_cycles;
+    wire [GEN_BITS-1:0]   line_generations;
+    wire [COST_BITS-1:0]  line_best_cost;
+    wire [LEVEL_BITS-1:0] rnd_level;
+    seeing_eye_top dut (
+        .clk(clk), .rst(rst),
+        .cam_left__valid(pix_valid), .cam_left__payload(left_payload),
+        .cam_right__valid(pix_valid), .cam_right__payload(right_payload),
+        .line_ready(line_ready),
+        .sel_start(sel_start[15:0]), .sel_stop(sel_stop[15:0]), .sel_step(sel_step[15:0]),
+        .rnd__valid(rnd_valid), .rnd__ready(rnd_ready), .rnd__payload(rnd_payload),
+        .rnd_level(rnd_level), .rnd_almost_empty(rnd_almost_empty),
+        .line_start(line_start), .line_index(line_index),
+        .disp__valid(disp_valid), .disp__payload(disp_payload),
+        .line_done(line_done), .line_cycles(line_cycles), .line_generations(line_generations),
+        .line_best_cost(line_best_cost), .busy(busy)
+    );
+    wire [31:0] written;
+    host_random host (
+        .clk(clk), .rst(rst), .seed(seed[31:0]), .line(line_index), .go(line_start), .gap(8'd0),
+        .enable(1'b1), .o__valid(rnd_valid), .o__ready(rnd_ready), .o__payload(rnd_payload),
+        .written(written)
+    );
+
+    // ---- the record ----
+    reg counting;
+    always @(posedge clk) begin
+        if (rst) begin
+            frame_done <= 1'b0; frame_cycles <= 32'd0; lines_done <= 16'd0; counting <= 1'b0;
+        end else begin
+            if (run && !frame_done) begin
+                counting <= 1'b1;
+                frame_cycles <= frame_cycles + 32'd1;
+            end
+            if (disp_valid)
+                $fdisplay(fd, "D %0d %0d %h", disp_payload[DISP_BITS+15:DISP_BITS],
+                          disp_payload[PAYLOAD_BITS-2:DISP_BITS+16], disp_payload[DISP_BITS-1:0]);
+            if (line_done) begin
+                $fdisplay(fd, "L %0d %0d %0d %0d %0d", disp_payload[DISP_BITS+15:DISP_BITS], line_cycles,
+                          line_generations, line_best_cost, frame_cycles);
+                lines_done <= lines_done + 16'd1;
+                if (lines_done + 16'd1 == n_lines[15:0]) begin
+                    frame_done <= 1'b1;
+                    $fdisplay(fd, "F %0d", frame_cycles + 32'd1);
+                    $fflush(fd);
+                end
+            end
+        end
+    end
+endmodule
