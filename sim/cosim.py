@@ -21,12 +21,11 @@ import numpy as np
 from golden.config import Config
 from golden.frame import match_frame
 
-from .hdl import ROOT, SimulatorMissing, run_cocotb, tool_env, write_verilog
+from .hdl import LINT_WAIVERS, ROOT, SimulatorMissing, run_cocotb, tool_env, write_verilog
 
 __all__ = ["CosimRecord", "prepare", "run", "parse", "check"]
 
 HARNESS = ROOT / "sim" / "verilog" / "cosim_tb.v"
-NATIVE_MAIN = ROOT / "sim" / "verilog" / "native_main.cpp"
 
 
 @dataclass
@@ -35,7 +34,8 @@ class CosimRecord:
     lines: list = field(default_factory=list)       # line indices, in the order they finished
     stats: dict = field(default_factory=dict)       # line -> (cycles, generations, best cost, done at)
     frame_cycles: int = 0
-    wall_s: float = 0.0
+    wall_s: float = 0.0            # the simulation run, build excluded
+    build_s: float = 0.0
 
 
 def parameters(cfg: Config) -> dict:
@@ -76,9 +76,9 @@ def run(cfg: Config, left, right, sel: range, seed: int, simulator: str, workdir
     sources = prepare(cfg, left, right, workdir)
     (workdir / "record.txt").unlink(missing_ok=True)
     args = plusargs(workdir, seed, sel)
-    t0 = time.perf_counter()
+    timing = {}
     if simulator == "native":
-        _native(cfg, sources, workdir, args)
+        timing["build_s"], timing["run_s"] = _native(cfg, sources, workdir, args)
     else:
         prog = workdir / "progress.txt"
         stop = threading.Event()
@@ -87,13 +87,13 @@ def run(cfg: Config, left, right, sel: range, seed: int, simulator: str, workdir
         try:
             run_cocotb(simulator, None, "cosim_tb", "sim.cosim_test", workdir, waves=waves,
                        extra_sources=sources, parameters=parameters(cfg), plusargs=args,
-                       extra_env={"COSIM_PROGRESS": str(prog), "COSIM_LINES": str(len(sel))})
+                       extra_env={"COSIM_PROGRESS": str(prog), "COSIM_LINES": str(len(sel))},
+                       build_args=["--timing"], timing=timing, public_all=False)
         finally:
             stop.set()
             watcher.join()
-    wall = time.perf_counter() - t0
     rec = parse(workdir / "record.txt", cfg)
-    rec.wall_s = wall
+    rec.wall_s, rec.build_s = timing["run_s"], timing["build_s"]
     return rec
 
 
@@ -111,23 +111,28 @@ def _watch(path: Path, progress, stop: threading.Event):
 
 
 def _native(cfg: Config, sources, workdir: Path, args):
+    """The same harness built by ``verilator --binary`` (its own main, no cocotb) and run."""
     env = tool_env()
     if shutil.which("verilator", path=env["PATH"]) is None:
         raise SimulatorMissing("simulator native: verilator is not installed (run make install)")
     obj = workdir / "native"
-    cmd = ["verilator", "--cc", "--exe", "--build", "-O3", "-j", "2", "--top-module", "cosim_tb",
-           "-Mdir", str(obj), "-o", "cosim_native", "-Wno-fatal", "--timescale", "1ns/1ps"]
+    cmd = ["verilator", "--binary", "-O3", "-j", "2", "--top-module", "cosim_tb", "-Mdir", str(obj),
+           "-o", "cosim_native", "--timescale", "1ns/1ps"]
+    cmd += [f"-Wno-{w}" for w in LINT_WAIVERS]
     cmd += [f"-G{k}={v}" for k, v in parameters(cfg).items()]
-    cmd += [str(s) for s in sources] + [str(NATIVE_MAIN)]
+    cmd += [str(s) for s in sources]
+    t0 = time.perf_counter()
     with open(workdir / "build.log", "w") as log:
         res = subprocess.run(cmd, env=env, stdout=log, stderr=subprocess.STDOUT)
     if res.returncode:
         raise RuntimeError(f"native Verilator build failed (see {workdir / 'build.log'})")
+    t1 = time.perf_counter()
     with open(workdir / "sim.log", "w") as log:
-        res = subprocess.run([str(obj / "cosim_native"), *args], env=env, stdout=log,
+        res = subprocess.run([str(obj / "cosim_native"), *args, "+finish"], env=env, stdout=log,
                              stderr=subprocess.STDOUT)
     if res.returncode:
         raise RuntimeError(f"native simulation failed (see {workdir / 'sim.log'})")
+    return t1 - t0, time.perf_counter() - t1
 
 
 def parse(path: Path, cfg: Config) -> CosimRecord:

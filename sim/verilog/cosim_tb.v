@@ -4,21 +4,32 @@
 // records every disparity beat and every line's statistics into a text file, so that the simulator
 // runs at its own speed: neither cocotb nor the C++ main below touch the design once a frame runs.
 //
+// The clock (10 ns) and the reset are generated here, so no simulator callback runs per clock
+// edge: under cocotb, Python only wakes when a line finishes; built with `verilator --binary` (or
+// run by vvp without cocotb) the same model is the native reference.
+//
 // Plusargs: +left=FILE +right=FILE (one hex byte per line, row-major, HEIGHT x WIDTH), +out=FILE,
-// +seed=N, +sel_start=N +sel_stop=N +sel_step=N, +lines=N (how many lines the selection holds).
+// +seed=N, +sel_start=N +sel_stop=N +sel_step=N, +lines=N (how many lines the selection holds),
+// +finish (end the simulation when the frame is done, for runs without cocotb).
 // The camera sends the lines of one frame in order, each as soon as the design's line_ready allows,
 // one pixel per clock on both cameras at once.
 `timescale 1ns/1ps
 module cosim_tb #(parameter WIDTH = 640, parameter HEIGHT = 480, parameter DISP_BITS = 240,
                   parameter PAYLOAD_BITS = 262, parameter GEN_BITS = 7, parameter COST_BITS = 26,
-                  parameter LEVEL_BITS = 14) (
-    input  wire        clk,
-    input  wire        rst,
-    input  wire        run,
-    output reg         frame_done,
-    output reg  [31:0] frame_cycles,
-    output reg  [15:0] lines_done
-);
+                  parameter LEVEL_BITS = 14);
+    reg        clk = 1'b0;
+    reg        rst = 1'b1;
+    reg        run = 1'b0;
+    reg        frame_done   /*verilator public_flat_rw*/;
+    reg [31:0] frame_cycles /*verilator public_flat_rw*/;
+    reg [15:0] lines_done   /*verilator public_flat_rw*/;
+    reg        finish_at_end;
+    always #5 clk = ~clk;
+    initial begin
+        finish_at_end = $test$plusargs("finish");
+        #40 rst = 1'b0;
+        run = 1'b1;
+    end
     reg [7:0] left_img  [0:WIDTH*HEIGHT-1];
     reg [7:0] right_img [0:WIDTH*HEIGHT-1];
     reg [1023:0] left_file, right_file, out_file;
@@ -97,15 +108,12 @@ module cosim_tb #(parameter WIDTH = 640, parameter HEIGHT = 480, parameter DISP_
     );
 
     // ---- the record ----
-    reg counting;
     always @(posedge clk) begin
         if (rst) begin
-            frame_done <= 1'b0; frame_cycles <= 32'd0; lines_done <= 16'd0; counting <= 1'b0;
+            frame_done <= 1'b0; frame_cycles <= 32'd0; lines_done <= 16'd0;
         end else begin
-            if (run && !frame_done) begin
-                counting <= 1'b1;
+            if (run && !frame_done)
                 frame_cycles <= frame_cycles + 32'd1;
-            end
             if (disp_valid)
                 $fdisplay(fd, "D %0d %0d %h", disp_payload[DISP_BITS+15:DISP_BITS],
                           disp_payload[PAYLOAD_BITS-2:DISP_BITS+16], disp_payload[DISP_BITS-1:0]);
@@ -117,6 +125,7 @@ module cosim_tb #(parameter WIDTH = 640, parameter HEIGHT = 480, parameter DISP_
                     frame_done <= 1'b1;
                     $fdisplay(fd, "F %0d", frame_cycles + 32'd1);
                     $fflush(fd);
+                    if (finish_at_end) $finish;
                 end
             end
         end
