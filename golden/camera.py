@@ -13,7 +13,7 @@ focal length            500 px    a 65 degree horizontal field of view; the figu
 baseline                0.06 m    the two cameras 6 cm apart on the frame
 camera height           1.60 m    eye height of a standing adult
 horizon row             120       the row the horizontal at infinity falls on: the cameras look
-                                  atan((240 - 120) / 500) = 13.5 degrees down, a walker's relaxed
+                                  atan((239.5 - 120) / 500) = 13.4 degrees down, a walker's relaxed
                                   gaze; the floor is in view from 1.97 m ahead
 ======================  ========  ===============================================================
 
