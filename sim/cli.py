@@ -18,6 +18,7 @@ __all__ = ["COMMANDS", "main"]
 #: Subcommand modules, in the order ``seeing-eye --help`` lists them.
 COMMANDS = [
     "golden.match_cmd",
+    "sim.sim_cmd",
     "golden.warn_cmd",
 ]
 
