@@ -100,11 +100,11 @@ class Clocked:
     """Clock and synchronous reset of a DUT with ``clk`` and ``rst``."""
 
     def __init__(self, dut, period_ns: int = 10):
-        import cocotb
         from cocotb.clock import Clock
 
         self.dut = dut
-        cocotb.start_soon(Clock(dut.clk, period_ns, unit="ns").start())
+        # the simulator's own (C++) clock: no Python wake-up per edge
+        Clock(dut.clk, period_ns, unit="ns", impl="gpi").start()
 
     async def reset(self, cycles: int = 2):
         from cocotb.triggers import RisingEdge
