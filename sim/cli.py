@@ -20,6 +20,9 @@ COMMANDS = [
     "golden.match_cmd",
     "sim.sim_cmd",
     "golden.warn_cmd",
+    "sim.verilog_cmd",
+    "sim.ise_cmd",
+    "sim.synth_cmd",
 ]
 
 

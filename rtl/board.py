@@ -1,0 +1,353 @@
+"""The board-level wrapper: the stereo engine (:class:`rtl.top.Top`) behind an interface narrow enough
+for package pins, and the XC4VFX60 platform whose pins are named placeholders.
+
+The Top's ports suit an on-chip bus (section 3.2, figure 4: the engine is a pcore beside the PowerPC
+and the SDRAM frame buffer): a 262-bit disparity beat, a 48-bit line selection, per-line statistics,
+447 bits in all. :class:`Board` keeps the camera and host ports and narrows the rest:
+
+* the disparity leaves as a packet of 16-bit words per matched line (:class:`LineSerialiser`),
+  one word per clock with back-pressure, carrying the line number and the line's statistics too;
+* the line selection is loaded through a 2-pin shift register (:class:`Board`), reset to all lines;
+* ``rnd_level`` (the host's ``rnd_almost_empty`` is enough) is not brought out.
+
+:class:`BoardPins` connects a :class:`Board` to the resources of :class:`FX60Platform`, whose pins are
+placeholders (``TBD_...``): the Helios pin-out is not public here, and inventing ball names would
+produce a bitstream that drives the wrong pins. ``docs/flow.md`` lists them.
+"""
+
+from __future__ import annotations
+
+from amaranth.build import Clock, Pins, Resource, Subsignal
+from amaranth.hdl import Cat, Elaboratable, Module, Signal, unsigned
+from amaranth.lib import data, stream, wiring
+from amaranth.lib.fifo import SyncFIFOBuffered
+from amaranth.lib.wiring import In, Out
+from amaranth.vendor import XilinxPlatform
+
+from golden.config import Config
+
+from .common import strobe
+from .line_engine import disparity_layout
+from .top import LINE_BITS, Top, camera_layout, output_layout
+
+__all__ = ["WORD_BITS", "SEL_BITS", "packet_layout", "packet_words", "sel_reset", "LineSerialiser",
+           "SelectRegister", "Board", "FX60Platform", "BoardPins", "PACKAGE_IO", "placeholder_pins"]
+
+#: Width of an output word.
+WORD_BITS = 16
+#: The line selection register: sel_start, sel_stop, sel_step (16 bits each, sel_start on top).
+SEL_BITS = 3 * LINE_BITS
+#: User I/O pins of the XC4VFX60's packages (Xilinx DS112, table 1).
+PACKAGE_IO = {"ff672": 352, "ff1152": 576}
+
+
+def packet_layout() -> data.StructLayout:
+    """An output word: ``first`` on a packet's header word, ``last`` on its final word."""
+    return data.StructLayout({"data": unsigned(WORD_BITS), "first": 1, "last": 1})
+
+
+def packet_words(cfg: Config) -> int:
+    """Words per packet: the line number, ``width`` disparities, cycles (2), generations, cost (2)."""
+    return 1 + cfg.width + 5
+
+
+def sel_reset(cfg: Config) -> int:
+    """The selection register after reset: every line (start 0, stop ``height``, step 1)."""
+    return (0 << 2 * LINE_BITS) | (cfg.height << LINE_BITS) | 1
+
+
+def _check(cfg: Config, lines) -> None:
+    if not isinstance(cfg, Config):
+        raise TypeError(f"cfg must be a golden.config.Config, not {cfg!r}")
+    if not isinstance(lines, int) or isinstance(lines, bool) or lines < 2:
+        raise ValueError(f"lines must be an integer of at least 2, not {lines!r}")
+    if cfg.disparity_bits > WORD_BITS:
+        raise ValueError(f"a {cfg.disparity_bits}-bit disparity does not fit a {WORD_BITS}-bit word")
+    if cfg.cost_bits > 2 * WORD_BITS or cfg.generations.bit_length() > WORD_BITS:
+        raise ValueError(f"the line statistics (a {cfg.cost_bits}-bit cost, {cfg.generations} "
+                         f"generations) do not fit their {WORD_BITS}-bit words")
+
+
+class LineSerialiser(wiring.Component):
+    """The Top's disparity beats and line statistics as one packet of 16-bit words per line.
+
+    Input: ``i`` takes the Top's ``disp`` beats (``lanes`` pixels each, camera order, no
+    back-pressure); ``done`` pulses with a line's last beat, when ``cycles``, ``generations`` and
+    ``best_cost`` describe that line and ``i.payload.line`` is its number.
+
+    Output: ``o`` (:mod:`amaranth.lib.stream`, :func:`packet_layout`) sends per line, in order: the
+    line number (``first``); the disparity of camera pixels 0 .. width-1, signed, sign-extended to 16
+    bits, in units of 1/spacing pixel; ``cycles`` low and high half; ``generations``; ``best_cost``
+    low and high half (``last``). :func:`packet_words` words in all. ``valid`` does not wait for
+    ``ready``; a word is taken when both are high, at most one per cycle.
+
+    Buffering: ``lines`` whole lines (beats in block RAM, statistics in a small FIFO), so a consumer
+    may fall that far behind. A beat or a line end that finds its FIFO full sets ``overflow``, which
+    stays set until reset: the packets after it are no longer aligned. The cameras deliver at most one
+    line per ``width`` cycles and a packet takes ``width + 6``, so a consumer taking a word every
+    cycle falls behind by 6 cycles per line at most, 2,880 cycles over a 480-line frame, well inside
+    the buffer; the engine's own time per line is longer still.
+    """
+
+    def __init__(self, cfg: Config, *, lines: int = 16):
+        _check(cfg, lines)
+        self._cfg = cfg
+        self._lines = lines
+        super().__init__({
+            "i": In(strobe(output_layout(cfg))),
+            "done": In(1),
+            "cycles": In(32),
+            "generations": In(range(cfg.generations + 1)),
+            "best_cost": In(cfg.cost_bits),
+            "o": Out(stream.Signature(packet_layout())),
+            "overflow": Out(1),
+        })
+
+    @property
+    def lines(self) -> int:
+        return self._lines
+
+    def elaborate(self, platform):
+        m = Module()
+        cfg = self._cfg
+        beats = cfg.width // cfg.lanes
+        beat_layout = disparity_layout(cfg)
+        meta_layout = data.StructLayout({"line": unsigned(LINE_BITS), "cycles": 32,
+                                         "generations": range(cfg.generations + 1),
+                                         "best_cost": unsigned(cfg.cost_bits)})
+        m.submodules.beats = bf = SyncFIFOBuffered(width=beat_layout.size, depth=self._lines * beats)
+        m.submodules.meta = mf = SyncFIFOBuffered(width=meta_layout.size, depth=self._lines)
+
+        m.d.comb += [bf.w_data.eq(self.i.payload.pixels.as_value()), bf.w_en.eq(self.i.valid),
+                     mf.w_data.eq(Cat(self.i.payload.line, self.cycles, self.generations, self.best_cost)),
+                     mf.w_en.eq(self.done)]
+        overflow = Signal()
+        with m.If((self.i.valid & ~bf.w_rdy) | (self.done & ~mf.w_rdy)):
+            m.d.sync += overflow.eq(1)
+        m.d.comb += self.overflow.eq(overflow)
+
+        beat = data.View(beat_layout, bf.r_data)
+        meta = data.View(meta_layout, mf.r_data)
+        px = Signal(range(cfg.lanes))   # pixel of the head beat sent next
+        nbeat = Signal(range(beats))    # beats of this line sent
+        k = Signal(range(5))            # statistics word sent next
+        stats = [meta.cycles[:WORD_BITS], meta.cycles[WORD_BITS:], meta.generations,
+                 meta.best_cost[:WORD_BITS], meta.best_cost[WORD_BITS:]]
+        o = self.o
+        take = o.valid & o.ready
+        with m.FSM():
+            with m.State("Header"):
+                m.d.comb += [o.valid.eq(mf.r_rdy), o.payload.data.eq(meta.line), o.payload.first.eq(1)]
+                with m.If(take):
+                    m.d.sync += [px.eq(0), nbeat.eq(0)]
+                    m.next = "Pixels"
+            with m.State("Pixels"):
+                m.d.comb += [o.valid.eq(bf.r_rdy), o.payload.data.eq(beat[px].as_signed())]
+                with m.If(take):
+                    m.d.sync += px.eq(px + 1)
+                    with m.If(px == cfg.lanes - 1):
+                        m.d.comb += bf.r_en.eq(1)
+                        m.d.sync += [px.eq(0), nbeat.eq(nbeat + 1)]
+                        with m.If(nbeat == beats - 1):
+                            m.d.sync += k.eq(0)
+                            m.next = "Stats"
+            with m.State("Stats"):
+                m.d.comb += [o.valid.eq(1), o.payload.last.eq(k == len(stats) - 1)]
+                with m.Switch(k):
+                    for j, word in enumerate(stats):
+                        with m.Case(j):
+                            m.d.comb += o.payload.data.eq(word)
+                with m.If(take):
+                    m.d.sync += k.eq(k + 1)
+                    with m.If(k == len(stats) - 1):
+                        m.d.comb += mf.r_en.eq(1)
+                        m.next = "Header"
+        return m
+
+
+class SelectRegister(wiring.Component):
+    """The Top's line selection as a 48-bit shift register loaded through two pins.
+
+    While ``shift`` is high, each clock shifts ``data`` in at the bottom: sending sel_start, sel_stop
+    and sel_step (16 bits each), most significant bit first, leaves them in ``start``, ``stop`` and
+    ``step``. Reset (synchronous): :func:`sel_reset`, every line of the frame.
+    """
+
+    def __init__(self, cfg: Config):
+        self._cfg = cfg
+        super().__init__({"shift": In(1), "data": In(1), "start": Out(LINE_BITS), "stop": Out(LINE_BITS),
+                          "step": Out(LINE_BITS)})
+
+    def elaborate(self, platform):
+        m = Module()
+        sel = Signal(SEL_BITS, init=sel_reset(self._cfg))
+        with m.If(self.shift):
+            m.d.sync += sel.eq(Cat(self.data, sel[:-1]))
+        m.d.comb += [self.step.eq(sel[:LINE_BITS]), self.stop.eq(sel[LINE_BITS:2 * LINE_BITS]),
+                     self.start.eq(sel[2 * LINE_BITS:])]
+        return m
+
+
+class Board(wiring.Component):
+    """:class:`rtl.top.Top` with the ports a board brings to pins (79 with the clock and reset).
+
+    Kept from the Top as they are: ``cam_left``, ``cam_right``, ``line_ready`` (the camera side,
+    behind the board's frame buffer), ``rnd``, ``rnd_almost_empty``, ``line_start``, ``line_index``
+    (the host's random-byte FIFO and the line whose bytes it must write) and ``busy``.
+
+    ``out``: the packet stream of :class:`LineSerialiser` (``lines`` lines of buffering);
+    ``overflow``: its sticky overflow flag.
+
+    ``sel_shift``, ``sel_data``: the :class:`SelectRegister` (sel_start, sel_stop, sel_step, most
+    significant bit first; reset: every line). The Top reads it at each frame mark, so a change takes
+    effect at the next frame.
+    """
+
+    def __init__(self, cfg: Config, *, lines: int = 16):
+        self._cfg = cfg
+        self._lines = lines
+        _check(cfg, lines)
+        cam = camera_layout(cfg)
+        super().__init__({
+            "cam_left": In(strobe(cam)),
+            "cam_right": In(strobe(cam)),
+            "line_ready": Out(1),
+            "rnd": In(stream.Signature(unsigned(8))),
+            "rnd_almost_empty": Out(1),
+            "line_start": Out(1),
+            "line_index": Out(LINE_BITS),
+            "sel_shift": In(1),
+            "sel_data": In(1),
+            "out": Out(stream.Signature(packet_layout())),
+            "overflow": Out(1),
+            "busy": Out(1),
+        })
+
+    def elaborate(self, platform):
+        m = Module()
+        cfg = self._cfg
+        m.submodules.top = top = Top(cfg)
+        m.submodules.ser = ser = LineSerialiser(cfg, lines=self._lines)
+        for name in ("cam_left", "cam_right", "rnd"):
+            wiring.connect(m, wiring.flipped(getattr(self, name)), getattr(top, name))
+        m.d.comb += [self.line_ready.eq(top.line_ready), self.rnd_almost_empty.eq(top.rnd_almost_empty),
+                     self.line_start.eq(top.line_start), self.line_index.eq(top.line_index),
+                     self.busy.eq(top.busy)]
+
+        m.submodules.sel = sel = SelectRegister(cfg)
+        m.d.comb += [sel.shift.eq(self.sel_shift), sel.data.eq(self.sel_data), top.sel_start.eq(sel.start),
+                     top.sel_stop.eq(sel.stop), top.sel_step.eq(sel.step)]
+
+        wiring.connect(m, top.disp, ser.i)
+        m.d.comb += [ser.done.eq(top.line_done), ser.cycles.eq(top.line_cycles),
+                     ser.generations.eq(top.line_generations), ser.best_cost.eq(top.line_best_cost),
+                     self.overflow.eq(ser.overflow)]
+        wiring.connect(m, ser.o, wiring.flipped(self.out))
+        return m
+
+
+def _pins(prefix: str, n: int, dir: str) -> Pins:
+    names = [prefix] if n == 1 else [f"{prefix}{k}" for k in range(n)]
+    return Pins(" ".join(names), dir=dir)
+
+
+def _cam(number: int, side: str, cfg_pixel_bits: int) -> Resource:
+    p = f"TBD_CAM{side}_"
+    return Resource("camera", number,
+                    Subsignal("pixel", _pins(p + "D", cfg_pixel_bits, "i")),
+                    Subsignal("valid", _pins(p + "VALID", 1, "i")),
+                    Subsignal("first", _pins(p + "FIRST", 1, "i")),
+                    Subsignal("last", _pins(p + "LAST", 1, "i")),
+                    Subsignal("frame", _pins(p + "FRAME", 1, "i")))
+
+
+def _resources(pixel_bits: int) -> list:
+    return [
+        Resource("clk100", 0, _pins("TBD_CLK100", 1, "i"), Clock(100e6)),
+        Resource("rst", 0, _pins("TBD_RST", 1, "i")),
+        _cam(0, "L", pixel_bits),
+        _cam(1, "R", pixel_bits),
+        Resource("line_ready", 0, _pins("TBD_LINE_READY", 1, "o")),
+        Resource("host", 0,
+                 Subsignal("rnd_data", _pins("TBD_RND_D", 8, "i")),
+                 Subsignal("rnd_valid", _pins("TBD_RND_VALID", 1, "i")),
+                 Subsignal("rnd_ready", _pins("TBD_RND_READY", 1, "o")),
+                 Subsignal("rnd_almost_empty", _pins("TBD_RND_AEMPTY", 1, "o")),
+                 Subsignal("line_start", _pins("TBD_LINE_START", 1, "o")),
+                 Subsignal("line_index", _pins("TBD_LINE_IDX", LINE_BITS, "o")),
+                 Subsignal("sel_shift", _pins("TBD_SEL_SHIFT", 1, "i")),
+                 Subsignal("sel_data", _pins("TBD_SEL_DATA", 1, "i")),
+                 Subsignal("busy", _pins("TBD_BUSY", 1, "o"))),
+        Resource("out", 0,
+                 Subsignal("data", _pins("TBD_OUT_D", WORD_BITS, "o")),
+                 Subsignal("valid", _pins("TBD_OUT_VALID", 1, "o")),
+                 Subsignal("ready", _pins("TBD_OUT_READY", 1, "i")),
+                 Subsignal("first", _pins("TBD_OUT_FIRST", 1, "o")),
+                 Subsignal("last", _pins("TBD_OUT_LAST", 1, "o")),
+                 Subsignal("overflow", _pins("TBD_OUT_OVERFLOW", 1, "o"))),
+    ]
+
+
+class FX60Platform(XilinxPlatform):
+    """An XC4VFX60 in the FF672 package, speed grade -10, built with ISE; every pin a placeholder.
+
+    FF672 (352 user I/Os) is the smaller of the device's two packages and holds the board's 79 pins;
+    -10 is the slowest speed grade, so a design that meets 100 MHz there meets it on any FX60. Both
+    are our choices, not facts about the Helios board. The pins are named ``TBD_<signal><bit>``, which
+    are no sites of the device; no I/O standard is set (ISE's default is LVCMOS25). Both depend on
+    the board and must be filled in (an edited .ucf, or ``add_constraints``) before implementation.
+    """
+
+    device = "xc4vfx60"
+    package = "ff672"
+    speed = "10"
+    default_clk = "clk100"
+    default_rst = "rst"
+
+    resources = []   # per instance: the camera buses follow cfg.pixel_bits
+    connectors = []
+
+    def __init__(self, cfg: Config):
+        self.resources = _resources(cfg.pixel_bits)
+        super().__init__(toolchain="ISE")
+
+
+def placeholder_pins(cfg: Config) -> list[tuple[str, str, str]]:
+    """(placeholder pin, resource.subsignal, direction) of every pin of :class:`FX60Platform`."""
+    out = []
+    for res in _resources(cfg.pixel_bits):
+        items = [(res.name, res.ios[0])] if not isinstance(res.ios[0], Subsignal) else \
+            [(f"{res.name}{res.number}.{s.name}", s.ios[0]) for s in res.ios]
+        for where, pins in items:
+            out += [(name, where, pins.dir) for name in pins.names]
+    return out
+
+
+class BoardPins(Elaboratable):
+    """A :class:`Board` wired to the resources of :class:`FX60Platform` (plain I/O buffers, no I/O
+    registers: the ``rnd`` and ``out`` handshakes are combinational, as on the :class:`Board`)."""
+
+    def __init__(self, cfg: Config, *, lines: int = 16):
+        self._cfg = cfg
+        self._lines = lines
+
+    def elaborate(self, platform):
+        m = Module()
+        m.submodules.board = b = Board(self._cfg, lines=self._lines)
+        for k, cam in enumerate((b.cam_left, b.cam_right)):
+            pins = platform.request("camera", k)
+            m.d.comb += [cam.valid.eq(pins.valid.i), cam.payload.pixel.eq(pins.pixel.i),
+                         cam.payload.first.eq(pins.first.i), cam.payload.last.eq(pins.last.i),
+                         cam.payload.frame.eq(pins.frame.i)]
+        m.d.comb += platform.request("line_ready", 0).o.eq(b.line_ready)
+        host = platform.request("host", 0)
+        m.d.comb += [b.rnd.payload.eq(host.rnd_data.i), b.rnd.valid.eq(host.rnd_valid.i),
+                     host.rnd_ready.o.eq(b.rnd.ready), host.rnd_almost_empty.o.eq(b.rnd_almost_empty),
+                     host.line_start.o.eq(b.line_start), host.line_index.o.eq(b.line_index),
+                     b.sel_shift.eq(host.sel_shift.i), b.sel_data.eq(host.sel_data.i),
+                     host.busy.o.eq(b.busy)]
+        out = platform.request("out", 0)
+        m.d.comb += [out.data.o.eq(b.out.payload.data), out.valid.o.eq(b.out.valid),
+                     b.out.ready.eq(out.ready.i), out.first.o.eq(b.out.payload.first),
+                     out.last.o.eq(b.out.payload.last), out.overflow.o.eq(b.overflow)]
+        return m
