@@ -180,11 +180,11 @@ class SelectRegister(wiring.Component):
 
     def elaborate(self, platform):
         m = Module()
-        sel = Signal(SEL_BITS, init=sel_reset(self._cfg))
+        word = Signal(SEL_BITS, init=sel_reset(self._cfg))
         with m.If(self.shift):
-            m.d.sync += sel.eq(Cat(self.data, sel[:-1]))
-        m.d.comb += [self.step.eq(sel[:LINE_BITS]), self.stop.eq(sel[LINE_BITS:2 * LINE_BITS]),
-                     self.start.eq(sel[2 * LINE_BITS:])]
+            m.d.sync += word.eq(Cat(self.data, word[:-1]))
+        m.d.comb += [self.step.eq(word[:LINE_BITS]), self.stop.eq(word[LINE_BITS:2 * LINE_BITS]),
+                     self.start.eq(word[2 * LINE_BITS:])]
         return m
 
 

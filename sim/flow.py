@@ -302,8 +302,8 @@ def over_capacity(counts: dict, cap: dict, pins: bool) -> list[str]:
             if k in counts and (pins or k != "IO") and counts[k] > cap[k]]
 
 
-def _percent(counts: dict, cap: dict) -> dict:
-    return {k: round(100.0 * counts[k] / cap[k], 2) for k in cap if k in counts}
+def _percent(counts: dict, cap: dict, pins: bool) -> dict:
+    return {k: round(100.0 * counts[k] / cap[k], 2) for k in cap if k in counts and (pins or k != "IO")}
 
 
 def _entry(res: dict, cap: dict, pins: bool, seconds: float) -> dict:
@@ -311,7 +311,7 @@ def _entry(res: dict, cap: dict, pins: bool, seconds: float) -> dict:
     return {**counts, "carry": res["carry"], "distributed_RAM": res["distributed_RAM"],
             "logic_levels": res["logic_levels"], "lut_levels": res["lut_levels"],
             "carry_chain": res["carry_chain"], "dsp48_levels": res["dsp48_levels"],
-            "lut_path": res["lut_path"], "percent": _percent(counts, cap),
+            "lut_path": res["lut_path"], "percent": _percent(counts, cap, pins),
             "over_capacity": over_capacity(counts, cap, pins), "synth_s": round(seconds, 1),
             "cells": res["cells"]}
 
@@ -393,7 +393,9 @@ def markdown_report(report: dict) -> str:
            f"## `{report['design']}`", "",
            "| resource | used | available | used % |", "| --- | ---: | ---: | ---: |"]
     for k in _MAIN + ("MUXF5", "MUXFX"):
-        out.append(f"| {k} | {report[k]} | {cap[k]} | {pct[k]:.2f} |")
+        out.append(f"| {k} | {report[k]} | {cap[k]} | {pct[k]:.2f} |" if k in pct else
+                   f"| {k} | {report[k]} ({report['design']}'s ports; not pins unless it is the board) | "
+                   f"{cap[k]} | |")
     lp = report["lut_path"]
     out += ["", f"Logic levels (ltp, every cell one level): {report['logic_levels']}. "
             f"Most LUTs on a path: {report['lut_levels']} (that path: {lp['LUT']} LUT, {lp['MUXF']} MUXF, "

@@ -37,8 +37,9 @@ def run(args) -> int:
     pct = rep["percent"]
     print(f"seeing-eye synth: {rep['design']} (mode {rep['mode']}) on the {rep['device'].upper()}: "
           + ", ".join(f"{k} {rep[k]} ({pct[k]:.1f} %)" for k in ("LUT4", "FF", "RAMB16", "DSP48", "MUXF"))
-          + f"; {rep['IO']} I/O; logic levels {rep['logic_levels']} ({rep['lut_levels']} LUT, carry chain "
-          f"{rep['carry_chain']})")
+          + (f"; {rep['IO']} of {rep['capacity']['IO']} user I/Os" if "IO" in pct else "")
+          + f"; logic levels {rep['logic_levels']} ({rep['lut_levels']} LUT, carry chain "
+            f"{rep['carry_chain']})")
     print(f"  wrote {args.out}/report.json, report.md")
     try:
         check_fits(rep)

@@ -8,10 +8,12 @@ from functools import partial
 import pytest
 
 from golden.config import Config
+from rtl.board import Board
 from rtl.gene_bank import GeneBank
 from rtl.line_memory import LeftLineMemory, RightLineMemory
 from rtl.rng import RandomSource
 from rtl.smoother import Smoother
+from rtl.top import Top
 from sim.hdl import BUILD, lint, write_verilog
 
 #: (top-level name, a function of the Config returning the component)
@@ -24,6 +26,8 @@ BLOCKS = [
     ("right_line_memory", RightLineMemory),
     ("right_line_memory_1_lane", partial(RightLineMemory, lanes=1)),
     ("gene_bank", GeneBank),
+    ("top", Top),
+    ("board", Board),
 ]
 
 
