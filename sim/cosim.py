@@ -167,7 +167,7 @@ def check(rec: CosimRecord, left, right, cfg: Config, sel: range, seed: int, gol
     golden = golden or match_frame(left, right, cfg, seed, np.array(sel))
     bad = []
     for y in sel:
-        expected = np.round(golden.disparity[y] * cfg.spacing).astype(np.int64)
+        expected = np.rint(golden.disparity[y] * cfg.spacing).astype(np.int64)
         got = rec.disparity[y]
         if y not in rec.stats:
             bad.append((y, -1, None, None))

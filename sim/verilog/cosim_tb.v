@@ -20,9 +20,9 @@ module cosim_tb #(parameter WIDTH = 640, parameter HEIGHT = 480, parameter DISP_
     reg        clk = 1'b0;
     reg        rst = 1'b1;
     reg        run = 1'b0;
-    reg        frame_done   /*verilator public_flat_rw*/;
-    reg [31:0] frame_cycles /*verilator public_flat_rw*/;
-    reg [15:0] lines_done   /*verilator public_flat_rw*/;
+    reg        frame_done   /*verilator public_flat_rw*/ = 1'b0;
+    reg [31:0] frame_cycles /*verilator public_flat_rw*/ = 32'd0;
+    reg [15:0] lines_done   /*verilator public_flat_rw*/ = 16'd0;
     reg        finish_at_end;
     always #5 clk = ~clk;
     initial begin

@@ -1,0 +1,82 @@
+"""Full-frame co-simulation (sim/cosim.py, `seeing-eye sim`) on a subset of lines, both simulators.
+
+The whole 640x480 frame runs in `make sim`; here a few lines per mode go through the top level
+(cameras, smoothers, double-buffered line memories, engine, host generator) and each is compared
+with the golden model. The camera sends every line up to the last selected one, so the subsets
+start near the top of the frame to keep Icarus short.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from golden.io import InputError
+from sim.sim_cmd import simulate
+
+# Icarus runs this design at a few hundred cycles per second (a paper line is 47k cycles), so it
+# gets two segment lines here and a paper line in the slow suite
+CASES = [
+    ("verilator", "segment", "0:480:40"),
+    ("verilator", "paper", "0:3:1"),
+    ("icarus", "segment", "0:2:1"),
+    pytest.param("icarus", "paper", "1:2:1", marks=pytest.mark.slow),
+]
+
+
+@pytest.mark.parametrize("sim,mode,lines", CASES, ids=["segment-verilator", "paper-verilator",
+                                                       "segment-icarus", "paper-icarus"])
+def test_cosim_subset(sim, mode, lines, tmp_path):
+    out = tmp_path / "out"
+    rep = simulate(mode=mode, lines=lines, out=str(out), simulator=sim, quiet=True)
+    start, stop, step = (int(v) for v in lines.split(":"))
+    assert rep["lines_checked"] == len(range(start, stop, step))
+    assert rep["lines_mismatched"] == 0, rep["mismatches"]
+    assert rep["cycles_total"] > 0 and rep["cycles_per_line"]["min"] > 0
+    saved = json.loads((out / "report.json").read_text())
+    for key in ("simulator", "mode", "width", "height", "lines_checked", "lines_mismatched", "cycles_total",
+                "cycles_per_line", "clock_hz", "fps", "wall_s"):
+        assert key in saved
+    assert (out / "disparity.png").exists() and (out / "compare.png").exists()
+    print(f"{mode} on {sim}: {rep['cycles_per_line']} cycles per line, {rep['wall_s']} s simulation")
+
+
+def test_mismatch_is_reported():
+    """A corrupted RTL record must fail the check and name the line and the first pixel."""
+    import numpy as np
+
+    from golden import preset
+    from golden.io import demo_pair
+    from sim import cosim
+
+    cfg = preset("segment")
+    left, right, _, _ = demo_pair(cfg)
+    sel = range(0, 2)
+    from golden.frame import match_frame
+
+    golden = match_frame(left, right, cfg, 0, np.array(sel))
+    disp = np.zeros((cfg.height, cfg.width), np.int64)
+    disp[:2] = np.rint(golden.disparity[:2] * cfg.spacing)
+    rec = cosim.CosimRecord(disparity=disp.copy(), stats={0: (1, 1, 1, 1), 1: (1, 1, 1, 1)})
+    _, bad = cosim.check(rec, left, right, cfg, sel, 0, golden=golden)
+    assert bad == []
+    rec.disparity[1, 17] += 1
+    _, bad = cosim.check(rec, left, right, cfg, sel, 0, golden=golden)
+    assert bad == [(1, 17, int(disp[1, 17]) + 1, int(disp[1, 17]))]
+    del rec.stats[0]
+    _, bad = cosim.check(rec, left, right, cfg, sel, 0, golden=golden)
+    assert bad[0] == (0, -1, None, None)
+
+
+@pytest.mark.parametrize("kwargs,needle", [
+    ({"simulator": "modelsim"}, "--simulator 'modelsim'"),
+    ({"lines": "9:3"}, "--lines '9:3'"),
+    ({"mode": "fast"}, "unknown mode"),
+    ({"left": "nofile.png", "right": "x.png"}, "no such file"),
+    ({"clock_mhz": 0}, "--clock-mhz 0"),
+])
+def test_bad_input(kwargs, needle, tmp_path):
+    with pytest.raises(InputError, match=needle.replace("(", r"\(")):
+        simulate(out=str(tmp_path / "never"), quiet=True, **kwargs)
+    assert not (tmp_path / "never").exists()
