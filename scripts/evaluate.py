@@ -32,7 +32,7 @@ from golden.spline import disparity_float
 
 #: Ablations of the segment GA: (name, what it measures, config overrides).
 ABLATIONS = [
-    ("segment (recommended)", "sweep + seed from the previous line + parity steps", {}),
+    ("segment (recommended)", "sweep + seed from the previous line + parity steps + stall stop", {}),
     ("no seeding", "lines independent: sweep + parity steps only", {"seed_prev_line": False}),
     ("no sweep", "start from a create-gene citizen (seeded lines start from the seed)",
      {"init_sweep": False}),
@@ -42,10 +42,11 @@ ABLATIONS = [
     ("coarse sweep (step 2)", "half the sweep's evaluations", {"sweep_step": 2}),
     ("small steps only", "steps of +-1..3 only",
      {"steps": tuple([-3, -3, -2, -2, -2, -1, -1, -1] * 2 + [1, 1, 1, 2, 2, 2, 3, 3] * 2)}),
-    ("SAD", "absolute instead of squared differences (w2 = w3 = 16)", {"match": "sad", "w2": 16, "w3": 16}),
-    ("30 generations", "less than a third of the work", {"generations": 30}),
-    ("60 generations", "", {"generations": 60}),
-    ("stall stop 4", "stop a line after 4 generations without change", {"stall_generations": 4}),
+    ("SAD", "absolute instead of squared differences (w2 = w3 = 16, stop below 4 per pixel)",
+     {"match": "sad", "w2": 16, "w3": 16, "stop_cost_per_pixel": 4}),
+    ("no stall stop", "all 100 generations unless the cost falls below the threshold",
+     {"stall_generations": 0}),
+    ("stall stop 2", "stop after 2 generations without change", {"stall_generations": 2}),
     ("seed lag 2", "2 engines on consecutive lines", {"seed_lag": 2}),
     ("seed lag 4", "4 engines on consecutive lines", {"seed_lag": 4}),
 ]
@@ -198,10 +199,15 @@ def main(argv=None):
 
     if not args.no_ablations:
         abl = []
+        dp_by_cost = {}
         for name, what, over in ABLATIONS:
             print(f"ablation {name} ...", flush=True)
             c = dataclasses.replace(preset("segment"), mode="custom", **over) if over else preset("segment")
-            r, _ = run_mode(left, right, truth, c, seeds[0], dp_costs, il, ir)
+            key = (c.match, c.w1, c.w2, c.w3)
+            if key not in dp_by_cost:  # the optimum of the variant's own cost
+                same = key == (cfg.match, cfg.w1, cfg.w2, cfg.w3)
+                dp_by_cost[key] = dp_costs if same else dp_frame(il, ir, c)[1]
+            r, _ = run_mode(left, right, truth, c, seeds[0], dp_by_cost[key], il, ir)
             abl.append({"variant": name, "what": what, **r})
         report["ablations"] = abl
         print("matching terms ...", flush=True)
