@@ -95,11 +95,18 @@ if cocotb:
         await _crossover(dut, corrupt=True)
 
 
-# the paper configuration on both simulators; the others on Icarus, which builds in a second
-@pytest.mark.parametrize("sim,cfg_name", [(s, "paper") for s in SIMULATORS] + [("icarus", "signed")])
+#: the paper configuration on both simulators; a signed disparity limit on Icarus, which builds in a second
+OPERATOR_CASES = [(s, "paper") for s in SIMULATORS] + [("icarus", "signed")]
+
+
+def operator_cfg(name: str) -> Config:
+    return preset("paper") if name == "paper" else Config(width=200, disp_min=-30, disp_max=60)
+
+
+@pytest.mark.parametrize("sim,cfg_name", OPERATOR_CASES)
 def test_crossover(sim, cfg_name, request):
     from rtl.operators import Crossover
 
-    cfg = preset("paper") if cfg_name == "paper" else Config(width=200, disp_min=-30, disp_max=60)
+    cfg = operator_cfg(cfg_name)
     run_block(sim, request, Crossover(cfg), "crossover", "test_crossover", cfg)
 

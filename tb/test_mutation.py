@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_crossover import _stream, citizens, pack_citizen, unpack_citizen
+from test_crossover import OPERATOR_CASES, _stream, citizens, operator_cfg, pack_citizen, unpack_citizen
 
-from common import SIMULATORS, Clocked, env_config, env_seed, mismatch, run_block
-from golden.config import Config, preset
+from common import Clocked, env_config, env_seed, mismatch, run_block
 from golden.ga import mutate, step
 
 try:
@@ -72,10 +71,9 @@ if cocotb:
         await _replace(dut, corrupt=True)
 
 
-# the paper configuration on both simulators; the others on Icarus, which builds in a second
-@pytest.mark.parametrize("sim,cfg_name", [(s, "paper") for s in SIMULATORS] + [("icarus", "signed")])
+@pytest.mark.parametrize("sim,cfg_name", OPERATOR_CASES)  # on both simulators (see test_crossover)
 def test_mutation(sim, cfg_name, request):
     from rtl.operators import Mutation
 
-    cfg = preset("paper") if cfg_name == "paper" else Config(width=200, disp_min=-30, disp_max=60)
+    cfg = operator_cfg(cfg_name)
     run_block(sim, request, Mutation(cfg), "mutation", "test_mutation", cfg)
