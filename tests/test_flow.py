@@ -14,13 +14,17 @@ import re
 import subprocess
 import sys
 
+import numpy as np
 import pytest
+from amaranth.hdl import Elaboratable, Module
 from amaranth.sim import Simulator
 
 from golden.config import preset
+from golden.frame import match_frame
 from rtl.board import (
     PACKAGE_IO,
     WORD_BITS,
+    Board,
     FX60Platform,
     LineSerialiser,
     SelectRegister,
@@ -32,6 +36,7 @@ from rtl.smoother import Smoother
 from sim import flow
 from sim.cli import main
 from sim.hdl import ROOT, verilog
+from sim.host_model import HostRandom
 from sim.synth import path_depths, synthesize
 
 DOCS = ROOT / "docs" / "flow.md"
@@ -451,3 +456,111 @@ def test_board_pin_count_is_what_the_docs_say():
     assert f"{n} pins" in DOCS.read_text()
     assert n <= PACKAGE_IO["ff672"]
 
+
+
+class _BoardBench(Elaboratable):
+    """The board with the host's random generator (sim/host_model.py) on its ``rnd`` port."""
+
+    def __init__(self, cfg, seed):
+        self.board = Board(cfg, lines=2)
+        self.host = HostRandom()
+        self.seed = seed
+
+    def elaborate(self, platform):
+        m = Module()
+        b, h = self.board, self.host
+        m.submodules.board, m.submodules.host = b, h
+        m.d.comb += [h.seed.eq(self.seed), h.line.eq(b.line_index), h.go.eq(b.line_start), h.gap.eq(0),
+                     h.enable.eq(1), b.rnd.valid.eq(h.o.valid), b.rnd.payload.eq(h.o.payload),
+                     h.o.ready.eq(b.rnd.ready)]
+        return m
+
+
+def _board_frame(cfg, left, right, seed, sel, rng, max_cycles):
+    """One frame through the board: the selection shifted in first, both cameras at the pace of
+    ``line_ready``, the packets taken with random back-pressure. Returns the words and the cycles."""
+    dut = _BoardBench(cfg, seed)
+    b = dut.board
+    words, state = [], {}
+    word = (sel.start << 32) | (sel.stop << 16) | sel.step
+    stall = rng.random(max_cycles) < 0.3
+
+    async def bench(ctx):
+        for k in range(48):
+            ctx.set(b.sel_shift, 1)
+            ctx.set(b.sel_data, (word >> (47 - k)) & 1)
+            await ctx.tick()
+        ctx.set(b.sel_shift, 0)
+        y = x = 0
+        sending = False
+        for t in range(max_cycles):
+            if not sending and y < cfg.height and ctx.get(b.line_ready):
+                sending, x = True, 0
+            for cam, img in ((b.cam_left, left), (b.cam_right, right)):
+                ctx.set(cam.valid, sending)
+                if sending:
+                    ctx.set(cam.payload, {"pixel": int(img[y, x]), "first": x == 0,
+                                          "last": x == cfg.width - 1, "frame": x == 0 and y == 0})
+            ctx.set(b.out.ready, not stall[t])
+            if not stall[t] and ctx.get(b.out.valid):
+                p = ctx.get(b.out.payload)
+                words.append((p.data, p.first, p.last))
+                if p.last and sum(w[2] for w in words) == len(sel):
+                    break
+            state["overflow"] = ctx.get(b.overflow)
+            await ctx.tick()
+            if sending:
+                x += 1
+                if x == cfg.width:
+                    sending, y = False, y + 1
+        state["cycles"] = t
+
+    sim = Simulator(dut)
+    sim.add_clock(1e-8)
+    sim.add_testbench(bench)
+    sim.run()
+    return words, state
+
+
+def _check_board_packets(cfg, words, state, golden, sel, max_cycles):
+    n = packet_words(cfg)
+    assert not state["overflow"]
+    assert len(words) == n * len(sel), f"{len(words)} words in {state['cycles']} of {max_cycles} cycles"
+    gens, costs = golden.per_line("generations"), golden.per_line("cost")
+    for k, y in enumerate(sel):
+        pk = words[k * n:(k + 1) * n]
+        assert [w[1] for w in pk] == [1] + [0] * (n - 1) and [w[2] for w in pk] == [0] * (n - 1) + [1]
+        assert pk[0][0] == y
+        d = np.array([w[0] for w in pk[1:1 + cfg.width]], dtype=np.int64)
+        d = np.where(d >= 1 << (WORD_BITS - 1), d - (1 << WORD_BITS), d)   # sign-extended words
+        expect = np.rint(golden.disparity[y] * cfg.spacing).astype(np.int64)
+        bad = np.flatnonzero(d != expect)
+        assert not len(bad), f"line {y} pixel {bad[0]}: board {d[bad[0]]}, golden {expect[bad[0]]}"
+        cycles, g, cost = (pk[-5][0] | pk[-4][0] << 16, pk[-3][0], pk[-2][0] | pk[-1][0] << 16)
+        assert (g, cost) == (int(gens[k]), int(costs[k])), f"line {y}"
+        assert 0 < cycles < state["cycles"]
+
+
+def _pair(cfg, rng, shift=5):
+    tex = rng.integers(0, 256, (cfg.height, cfg.width + shift)).astype(np.uint8)
+    return tex[:, shift:], tex[:, :cfg.width]
+
+
+def test_board_sends_the_golden_disparity_of_the_selected_lines_as_packets(rng):
+    """End to end through the board (segment GA, 80-pixel lines): shifted-in selection, cameras,
+    host generator, engine, serialiser under back-pressure, against golden.frame.match_frame."""
+    cfg = preset("segment", width=80, height=4)
+    left, right = _pair(cfg, rng)
+    seed, sel = 5, range(1, 4, 2)   # lines 1 and 3
+    words, state = _board_frame(cfg, left, right, seed, sel, rng, 20000)
+    _check_board_packets(cfg, words, state, match_frame(left, right, cfg, seed, list(sel)), sel, 20000)
+
+
+@pytest.mark.slow
+def test_board_runs_the_paper_ga_too(rng):
+    """The paper's GA (100 generations a line: about 12,000 cycles, 20 s of simulation)."""
+    cfg = preset("paper", width=80, height=2)
+    left, right = _pair(cfg, rng)
+    sel = range(0, 2, 1)
+    words, state = _board_frame(cfg, left, right, 9, sel, rng, 60000)
+    _check_board_packets(cfg, words, state, match_frame(left, right, cfg, 9, list(sel)), sel, 60000)
