@@ -40,6 +40,9 @@ def strip(panels, titles, columns: int | None = None) -> np.ndarray:
     return np.vstack(rows)
 
 
-def write_png(path: str, img: np.ndarray) -> None:
-    if not cv2.imwrite(path, img):
+def write_png(path: str, img: np.ndarray, scale: float = 1.0) -> None:
+    """Write a PNG (maximum compression), optionally scaled down for documentation."""
+    if scale != 1.0:
+        img = cv2.resize(img, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+    if not cv2.imwrite(path, img, [cv2.IMWRITE_PNG_COMPRESSION, 9]):
         raise OSError(f"cannot write {path}")

@@ -220,7 +220,7 @@ def main(argv=None):
         titles.append(name)
     panels.append(colorize(fit, cfg.disp_max))
     titles.append("spline fit to truth")
-    write_png(str(out / "images" / "compare.png"), strip(panels, titles, columns=4))
+    write_png(str(out / "images" / "compare.png"), strip(panels, titles, columns=4), scale=0.6)
     (out / "evaluation.json").write_text(json.dumps(report, indent=2) + "\n")
     (out / "evaluation.md").write_text(render(report) + "\n")
     print(render(report))
