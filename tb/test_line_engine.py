@@ -126,8 +126,7 @@ def expected_trace(res, k, il, ir, cfg) -> tuple[list, list]:
         for v, cost in zip(levels, total(il[None], ir[None], sweep, cfg)[0]):
             costs.append(int(cost))
             where.append(f"sweep level {v}")
-    base = res.history[k, 0] if gens else res.cost[k]
-    costs.append(int(res.citizen_costs[k, 0, 0]) if gens else int(base))
+    costs.append(int(res.citizen_costs[k, 0, 0]) if gens else int(res.cost[k]))
     where.append("the elite before generation 0")
     for g in range(gens):
         for c in range(1, cfg.population):
@@ -169,8 +168,6 @@ async def run_line(dut, cfg, y, seeded, frame_seed, limit):
 
 
 async def read_results(dut, cfg):
-    from rtl.line_engine import disparity_layout
-
     await FallingEdge(dut.clk)
     n = int(dut.trace_count.value)
     trace = []
@@ -179,7 +176,6 @@ async def read_results(dut, cfg):
         await ReadOnly()
         trace.append(int(dut.trace_data.value))
         await FallingEdge(dut.clk)
-    lay = disparity_layout(cfg)
     w = cfg.disparity_bits
     disp = []
     for a in range(int(dut.disp_count.value)):
@@ -190,7 +186,6 @@ async def read_results(dut, cfg):
             v = (bits >> (r * w)) & ((1 << w) - 1)
             disp.append(v - (1 << w) if v >> (w - 1) else v)
         await FallingEdge(dut.clk)
-    del lay
     gw = cfg.gene_bits
     bits = int(dut.best.value)
     genes = [((bits >> (g * gw)) & ((1 << gw) - 1)) for g in range(cfg.n_genes)]
@@ -327,9 +322,6 @@ if cocotb:
 
 
 # ---- pytest side ------------------------------------------------------------------------------
-STATS = {}
-
-
 def engine_cfg(name: str) -> Config:
     if name == "stop":  # a line that stops early at the threshold (the segment sweep's exact match)
         return dataclasses.replace(preset("paper"), mode="custom", stop_cost_per_pixel=2000)
