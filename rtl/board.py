@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from amaranth.build import Clock, Pins, Resource, Subsignal
 from amaranth.hdl import Cat, Elaboratable, Module, Signal, unsigned
-from amaranth.lib import data, stream, wiring
+from amaranth.lib import data, io, stream, wiring
 from amaranth.lib.fifo import SyncFIFOBuffered
 from amaranth.lib.wiring import In, Out
 from amaranth.vendor import XilinxPlatform
@@ -324,8 +324,9 @@ def placeholder_pins(cfg: Config) -> list[tuple[str, str, str]]:
 
 
 class BoardPins(Elaboratable):
-    """A :class:`Board` wired to the resources of :class:`FX60Platform` (plain I/O buffers, no I/O
-    registers: the ``rnd`` and ``out`` handshakes are combinational, as on the :class:`Board`)."""
+    """A :class:`Board` wired to the resources of :class:`FX60Platform` through plain I/O buffers
+    (``amaranth.lib.io.Buffer``, no I/O registers: the ``rnd`` and ``out`` handshakes are
+    combinational, as on the :class:`Board`)."""
 
     def __init__(self, cfg: Config, *, lines: int = 16):
         self._cfg = cfg
@@ -334,20 +335,36 @@ class BoardPins(Elaboratable):
     def elaborate(self, platform):
         m = Module()
         m.submodules.board = b = Board(self._cfg, lines=self._lines)
+
+        def buf(port, direction, name):
+            m.submodules[name] = buffer = io.Buffer(direction, port)
+            return buffer.i if direction == "i" else buffer.o
+
+        host = platform.request("host", 0, dir="-")
+        out = platform.request("out", 0, dir="-")
         for k, cam in enumerate((b.cam_left, b.cam_right)):
-            pins = platform.request("camera", k)
-            m.d.comb += [cam.valid.eq(pins.valid.i), cam.payload.pixel.eq(pins.pixel.i),
-                         cam.payload.first.eq(pins.first.i), cam.payload.last.eq(pins.last.i),
-                         cam.payload.frame.eq(pins.frame.i)]
-        m.d.comb += platform.request("line_ready", 0).o.eq(b.line_ready)
-        host = platform.request("host", 0)
-        m.d.comb += [b.rnd.payload.eq(host.rnd_data.i), b.rnd.valid.eq(host.rnd_valid.i),
-                     host.rnd_ready.o.eq(b.rnd.ready), host.rnd_almost_empty.o.eq(b.rnd_almost_empty),
-                     host.line_start.o.eq(b.line_start), host.line_index.o.eq(b.line_index),
-                     b.sel_shift.eq(host.sel_shift.i), b.sel_data.eq(host.sel_data.i),
-                     host.busy.o.eq(b.busy)]
-        out = platform.request("out", 0)
-        m.d.comb += [out.data.o.eq(b.out.payload.data), out.valid.o.eq(b.out.valid),
-                     b.out.ready.eq(out.ready.i), out.first.o.eq(b.out.payload.first),
-                     out.last.o.eq(b.out.payload.last), out.overflow.o.eq(b.overflow)]
+            pins = platform.request("camera", k, dir="-")
+            m.d.comb += [cam.valid.eq(buf(pins.valid, "i", f"cam{k}_valid")),
+                         cam.payload.pixel.eq(buf(pins.pixel, "i", f"cam{k}_pixel")),
+                         cam.payload.first.eq(buf(pins.first, "i", f"cam{k}_first")),
+                         cam.payload.last.eq(buf(pins.last, "i", f"cam{k}_last")),
+                         cam.payload.frame.eq(buf(pins.frame, "i", f"cam{k}_frame"))]
+        m.d.comb += [
+            buf(platform.request("line_ready", 0, dir="-"), "o", "line_ready").eq(b.line_ready),
+            b.rnd.payload.eq(buf(host.rnd_data, "i", "rnd_data")),
+            b.rnd.valid.eq(buf(host.rnd_valid, "i", "rnd_valid")),
+            buf(host.rnd_ready, "o", "rnd_ready").eq(b.rnd.ready),
+            buf(host.rnd_almost_empty, "o", "rnd_almost_empty").eq(b.rnd_almost_empty),
+            buf(host.line_start, "o", "line_start").eq(b.line_start),
+            buf(host.line_index, "o", "line_index").eq(b.line_index),
+            b.sel_shift.eq(buf(host.sel_shift, "i", "sel_shift")),
+            b.sel_data.eq(buf(host.sel_data, "i", "sel_data")),
+            buf(host.busy, "o", "busy").eq(b.busy),
+            buf(out.data, "o", "out_data").eq(b.out.payload.data),
+            buf(out.valid, "o", "out_valid").eq(b.out.valid),
+            b.out.ready.eq(buf(out.ready, "i", "out_ready")),
+            buf(out.first, "o", "out_first").eq(b.out.payload.first),
+            buf(out.last, "o", "out_last").eq(b.out.payload.last),
+            buf(out.overflow, "o", "out_overflow").eq(b.overflow),
+        ]
         return m

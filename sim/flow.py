@@ -303,7 +303,12 @@ def over_capacity(counts: dict, cap: dict, pins: bool) -> list[str]:
 
 
 def _percent(counts: dict, cap: dict, pins: bool) -> dict:
-    return {k: round(100.0 * counts[k] / cap[k], 2) for k in cap if k in counts and (pins or k != "IO")}
+    return {k: round(100.0 * counts[k] / cap[k], 2) if cap[k] else None
+            for k in cap if k in counts and (pins or k != "IO")}
+
+
+def _pct(value) -> str:
+    return "-" if value is None else f"{value:.2f}"
 
 
 def _entry(res: dict, cap: dict, pins: bool, seconds: float) -> dict:
@@ -311,7 +316,8 @@ def _entry(res: dict, cap: dict, pins: bool, seconds: float) -> dict:
     return {**counts, "carry": res["carry"], "distributed_RAM": res["distributed_RAM"],
             "logic_levels": res["logic_levels"], "lut_levels": res["lut_levels"],
             "carry_chain": res["carry_chain"], "dsp48_levels": res["dsp48_levels"],
-            "lut_path": res["lut_path"], "percent": _percent(counts, cap, pins),
+            "lut_path": res["lut_path"], "cell_path": res["cell_path"], "dsp48_path": res["dsp48_path"],
+            "percent": _percent(counts, cap, pins),
             "over_capacity": over_capacity(counts, cap, pins), "synth_s": round(seconds, 1),
             "cells": res["cells"]}
 
@@ -351,7 +357,7 @@ def synth_report(cfg: Config, folder: Path, top: str = BOARD, blocks=None, progr
         "flow": "synth_xilinx -family xc4v -flatten; stat; ltp on the netlist without FFs, block RAMs, I/O",
         **{k: head[k] for k in ("LUT4", "FF", "RAMB16", "DSP48", "MUXF", "MUXF5", "MUXFX", "IO", "carry",
                                 "distributed_RAM", "logic_levels", "lut_levels", "carry_chain",
-                                "dsp48_levels", "lut_path")},
+                                "dsp48_levels", "lut_path", "cell_path", "dsp48_path")},
         "capacity": cap, "percent": head["percent"],
         "fits": not any(r["over_capacity"] for r in results.values()),
         "estimate": "Yosys counts after technology mapping and logic depth in cells: estimates, not ISE's "
@@ -385,6 +391,11 @@ def _yosys_version() -> str:
 _MAIN = ("LUT4", "FF", "RAMB16", "DSP48", "MUXF", "IO")
 
 
+def _kinds(path: dict) -> str:
+    return (f"{path['LUT']} LUT, {path['MUXF']} MUXF, {path['carry']} carry, {path['DSP48']} DSP48 "
+            f"cells")
+
+
 def markdown_report(report: dict) -> str:
     cap, pct = report["capacity"], report["percent"]
     out = [f"# Yosys estimate for the {report['device'].upper()} ({report['package'].upper()}, "
@@ -393,14 +404,15 @@ def markdown_report(report: dict) -> str:
            f"## `{report['design']}`", "",
            "| resource | used | available | used % |", "| --- | ---: | ---: | ---: |"]
     for k in _MAIN + ("MUXF5", "MUXFX"):
-        out.append(f"| {k} | {report[k]} | {cap[k]} | {pct[k]:.2f} |" if k in pct else
+        out.append(f"| {k} | {report[k]} | {cap[k]} | {_pct(pct[k])} |" if k in pct else
                    f"| {k} | {report[k]} ({report['design']}'s ports; not pins unless it is the board) | "
                    f"{cap[k]} | |")
-    lp = report["lut_path"]
-    out += ["", f"Logic levels (ltp, every cell one level): {report['logic_levels']}. "
-            f"Most LUTs on a path: {report['lut_levels']} (that path: {lp['LUT']} LUT, {lp['MUXF']} MUXF, "
-            f"{lp['carry']} carry, {lp['DSP48']} DSP48 cells). Longest carry chain: "
-            f"{report['carry_chain']} MUXCY. DSP48 slices in series on a path: {report['dsp48_levels']}.",
+    out += ["", f"Logic levels (ltp, every cell one level): {report['logic_levels']} "
+            f"(longest path: {_kinds(report['cell_path'])}). Most LUTs on a path: {report['lut_levels']} "
+            f"({_kinds(report['lut_path'])}). Longest carry chain: {report['carry_chain']} MUXCY. "
+            f"DSP48 slices in series on a path: {report['dsp48_levels']}"
+            + (f" (longest path through one: {_kinds(report['dsp48_path'])})." if report["dsp48_path"]
+               else "."),
             "", "## Blocks", "",
             "Each block synthesized on its own (its ports are not pins; `IO` counts them only for the "
             "board). Percentages of the XC4VFX60.", "",
@@ -411,7 +423,7 @@ def markdown_report(report: dict) -> str:
         p = r["percent"]
         out.append(f"| `{name}` | {r['LUT4']} | {r['FF']} | {r['RAMB16']} | {r['DSP48']} | {r['MUXF']} | "
                    f"{r['logic_levels']} | {r['lut_levels']} | {r['carry_chain']} | {r['dsp48_levels']} | "
-                   f"{p['LUT4']:.2f} | {p['FF']:.2f} | {p['RAMB16']:.2f} | {p['DSP48']:.2f} | "
+                   f"{_pct(p['LUT4'])} | {_pct(p['FF'])} | {_pct(p['RAMB16'])} | {_pct(p['DSP48'])} | "
                    f"{'yes' if not r['over_capacity'] else 'NO: ' + ', '.join(r['over_capacity'])} |")
     return "\n".join(out) + "\n"
 

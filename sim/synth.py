@@ -9,8 +9,8 @@ Every cell counts as one level there, so an adder's carry chain (one MUXCY and o
 each much faster than a LUT and its routing) dominates the count. :func:`path_depths` therefore
 reads the same cut netlist and reports the kinds apart: ``lut_levels`` (the most LUTs on any path),
 ``carry_chain`` (the longest run of MUXCY cells, in bits), ``dsp48_levels`` (the most DSP48 slices
-on a path: one used without its pipeline registers is a long delay) and ``lut_path``, the cell
-kinds along the path with the most LUTs.
+on a path: one used without its pipeline registers is a long delay), and what the longest paths
+are made of (``lut_path``, ``cell_path``, ``dsp48_path``).
 """
 
 from __future__ import annotations
@@ -55,13 +55,16 @@ def synthesize(verilog_path: Path, top: str, workdir: Path, options: str = "") -
     comb = workdir / f"{top}.comb.json"
     source = workdir / f"{top}.synth.v"
     source.write_text(synthesizable(Path(verilog_path).read_text()))
-    script = (f"read_verilog {source.resolve()}; synth_xilinx -family xc4v -flatten {options} -top {top}; "
-              f"tee -q -o {stat} stat; write_verilog -noattr {workdir / (top + '.mapped.v')}; "
-              f"delete {_SEQUENTIAL}; tee -q -o {ltp} ltp; "
-              f"select {top}; write_json -selected -noscopeinfo {comb}")
+    # Yosys runs in ``workdir`` on relative names: YoWASP's WebAssembly sandbox shows the host's /tmp
+    # as a private folder of its own, so absolute paths there would not be found (and the names of
+    # cells keep no absolute path).
+    script = (f"read_verilog {source.name}; synth_xilinx -family xc4v -flatten {options} -top {top}; "
+              f"tee -q -o {stat.name} stat; write_verilog -noattr {top}.mapped.v; "
+              f"delete {_SEQUENTIAL}; tee -q -o {ltp.name} ltp; "
+              f"select {top}; write_json -selected -noscopeinfo {comb.name}")
     log = workdir / f"{top}.yosys.log"
     with open(log, "w") as f:
-        res = subprocess.run([_yosys(), "-q", "-p", script], stdout=f, stderr=subprocess.STDOUT)
+        res = subprocess.run([_yosys(), "-q", "-p", script], stdout=f, stderr=subprocess.STDOUT, cwd=workdir)
     if res.returncode != 0:
         raise RuntimeError(f"yosys failed on {top} (see {log})")
     out = summarize(stat.read_text(), ltp.read_text())
@@ -107,9 +110,11 @@ def _kind(cell_type: str) -> str | None:
 def path_depths(netlist: dict, top: str) -> dict:
     """Longest combinational paths by cell kind, in a Yosys JSON netlist with the sequential cells cut.
 
-    Returns ``lut_levels``, ``carry_chain``, ``dsp48_levels`` and ``lut_path`` (the counts of each
-    kind along a path with ``lut_levels`` LUTs, the one with most cells among those). Raises
-    RuntimeError on a combinational loop.
+    Returns ``lut_levels``, ``carry_chain``, ``dsp48_levels``, and the counts of each cell kind along
+    three paths: ``lut_path`` (one with ``lut_levels`` LUTs, the most cells among those), ``cell_path``
+    (one with the most cells, what ``ltp`` finds, INV and other weightless cells aside) and
+    ``dsp48_path`` (the one with the most cells among those through a DSP48; None without DSP48).
+    Raises RuntimeError on a combinational loop.
     """
     cells = netlist["modules"][top]["cells"]
     kinds, inputs, driver = {}, {}, {}
@@ -150,21 +155,39 @@ def path_depths(netlist: dict, top: str) -> dict:
         raise RuntimeError(f"combinational loop through {len(cells) - len(order)} cells, e.g. {stuck}")
 
     zero = {"LUT": 0, "MUXF": 0, "carry": 0, "DSP48": 0, "cells": 0}
-    best, chain, dsp = {}, {}, {}
-    for n in order:
+
+    def extend(path, n):
         kind = kinds[n][0]
-        # the path ending in n with the most LUTs, then the most cells
-        came = max((best[p] for p in preds[n]), key=lambda c: (c["LUT"], c["cells"]), default=zero)
-        here = dict(came)
-        if kind is not None:
-            here[kind] += 1
-            here["cells"] += 1
-        best[n] = here
+        if path is None or kind is None:
+            return path
+        return {**path, kind: path[kind] + 1, "cells": path["cells"] + 1}
+
+    def by_luts(c):
+        return c["LUT"], c["cells"]
+
+    def by_cells(c):
+        return c["cells"], c["LUT"]
+
+    luts, cells_, via_dsp, chain, dsp = {}, {}, {}, {}, {}
+    for n in order:
+        ps = preds[n]
+        # the path ending in n with the most LUTs (then cells), with the most cells (then LUTs),
+        # and with the most cells among those through a DSP48
+        luts[n] = extend(max((luts[p] for p in ps), key=by_luts, default=zero), n)
+        cells_[n] = extend(max((cells_[p] for p in ps), key=by_cells, default=zero), n)
+        if kinds[n][0] == "DSP48":
+            via_dsp[n] = cells_[n]
+        else:
+            came = [via_dsp[p] for p in ps if via_dsp[p] is not None]
+            via_dsp[n] = extend(max(came, key=by_cells), n) if came else None
         chain[n] = (kinds[n][1] == "MUXCY") + max((chain[p] for p in carry_preds[n]), default=0)
-        dsp[n] = (kind == "DSP48") + max((dsp[p] for p in preds[n]), default=0)
-    path = max(best.values(), key=lambda c: (c["LUT"], c["cells"]), default=zero)
-    return {"lut_levels": path["LUT"], "carry_chain": max(chain.values(), default=0),
-            "dsp48_levels": max(dsp.values(), default=0), "lut_path": path}
+        dsp[n] = (kinds[n][0] == "DSP48") + max((dsp[p] for p in ps), default=0)
+    lut_path = max(luts.values(), key=by_luts, default=zero)
+    cell_path = max(cells_.values(), key=by_cells, default=zero)
+    dsp_paths = [v for v in via_dsp.values() if v is not None]
+    return {"lut_levels": lut_path["LUT"], "carry_chain": max(chain.values(), default=0),
+            "dsp48_levels": max(dsp.values(), default=0), "lut_path": lut_path, "cell_path": cell_path,
+            "dsp48_path": max(dsp_paths, key=by_cells) if dsp_paths else None}
 
 
 def component_resources(component, name: str, workdir: Path) -> dict:

@@ -32,11 +32,16 @@ def run(args) -> int:
     progress = stderr_progress("seeing-eye synth")
     progress(f"mode {cfg.mode}: {1 + len([b for b in blocks if b != args.top])} designs, the board and "
              "the top take a minute or two each")
-    with output_folder(args.out) as stage:
-        rep = synth_report(cfg, stage, top=args.top, blocks=blocks, progress=progress)
+    try:
+        with output_folder(args.out) as stage:
+            rep = synth_report(cfg, stage, top=args.top, blocks=blocks, progress=progress)
+    except RuntimeError as exc:  # Yosys itself failed
+        print(f"seeing-eye synth: error: {exc}", file=sys.stderr)
+        return 1
     pct = rep["percent"]
     print(f"seeing-eye synth: {rep['design']} (mode {rep['mode']}) on the {rep['device'].upper()}: "
-          + ", ".join(f"{k} {rep[k]} ({pct[k]:.1f} %)" for k in ("LUT4", "FF", "RAMB16", "DSP48", "MUXF"))
+          + ", ".join(f"{k} {rep[k]} ({'-' if pct[k] is None else f'{pct[k]:.1f}'} %)"
+                      for k in ("LUT4", "FF", "RAMB16", "DSP48", "MUXF"))
           + (f"; {rep['IO']} of {rep['capacity']['IO']} user I/Os" if "IO" in pct else "")
           + f"; logic levels {rep['logic_levels']} ({rep['lut_levels']} LUT, carry chain "
             f"{rep['carry_chain']})")

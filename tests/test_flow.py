@@ -321,6 +321,20 @@ def test_path_depths_separate_luts_carry_chains_and_dsp():
     d = path_depths({"modules": {"t": {"cells": cells}}}, "t")
     assert d["lut_levels"] == 3 and d["carry_chain"] == 3 and d["dsp48_levels"] == 1
     assert d["lut_path"] == {"LUT": 3, "MUXF": 1, "carry": 4, "DSP48": 1, "cells": 9}
+    assert d["cell_path"] == d["lut_path"] == d["dsp48_path"]
+
+
+def test_path_depths_tell_the_longest_path_from_the_deepest_in_luts():
+    # four LUTs in a row; beside them a LUT, a 6-bit carry chain and an XORCY (8 cells, 1 LUT)
+    cells = {f"l{k}": _cell("LUT4", {"I0": [10 + k]}, {"O": [11 + k]}) for k in range(4)}
+    cells["m"] = _cell("LUT2", {"I0": [2]}, {"O": [30]})
+    for k in range(6):
+        cells[f"c{k}"] = _cell("MUXCY", {"CI": [30 + k] if k else ["0"], "S": [30]}, {"O": [31 + k]})
+    cells["x"] = _cell("XORCY", {"CI": [36], "LI": [2]}, {"O": [40]})
+    d = path_depths({"modules": {"t": {"cells": cells}}}, "t")
+    assert d["lut_levels"] == 4 and d["lut_path"] == {"LUT": 4, "MUXF": 0, "carry": 0, "DSP48": 0, "cells": 4}
+    assert d["cell_path"] == {"LUT": 1, "MUXF": 0, "carry": 7, "DSP48": 0, "cells": 8}
+    assert d["carry_chain"] == 6 and d["dsp48_levels"] == 0 and d["dsp48_path"] is None
 
 
 def test_path_depths_refuse_a_combinational_loop():
