@@ -7,12 +7,13 @@ and the SDRAM frame buffer): a 262-bit disparity beat, a 48-bit line selection, 
 
 * the disparity leaves as a packet of 16-bit words per matched line (:class:`LineSerialiser`),
   one word per clock with back-pressure, carrying the line number and the line's statistics too;
-* the line selection is loaded through a 2-pin shift register (:class:`Board`), reset to all lines;
+* the line selection is loaded through a 2-pin shift register (:class:`SelectRegister`), reset to
+  all lines;
 * ``rnd_level`` (the host's ``rnd_almost_empty`` is enough) is not brought out.
 
 :class:`BoardPins` connects a :class:`Board` to the resources of :class:`FX60Platform`, whose pins are
-placeholders (``TBD_...``): the Helios pin-out is not public here, and inventing ball names would
-produce a bitstream that drives the wrong pins. ``docs/flow.md`` lists them.
+placeholders (``TBD_...``): this repository does not have the Helios pin-out, and invented ball names
+would make a bitstream that drives the wrong pins. ``docs/flow.md`` lists them.
 """
 
 from __future__ import annotations
@@ -80,6 +81,10 @@ class LineSerialiser(wiring.Component):
     bits, in units of 1/spacing pixel; ``cycles`` low and high half; ``generations``; ``best_cost``
     low and high half (``last``). :func:`packet_words` words in all. ``valid`` does not wait for
     ``ready``; a word is taken when both are high, at most one per cycle.
+
+    Latency: an idle serialiser offers a line's header 2 cycles after its ``done``; while ``ready``
+    stays high the packet's words follow on consecutive cycles, and the next packet's header right
+    after the last word if that line is complete.
 
     Buffering: ``lines`` whole lines (beats in block RAM, statistics in a small FIFO), so a consumer
     may fall that far behind. A beat or a line end that finds its FIFO full sets ``overflow``, which

@@ -348,11 +348,13 @@ def test_path_depths_refuse_a_combinational_loop():
 SMALL = preset("paper", width=80, height=6)   # 4 beats of 20 pixels a line
 
 
-def _serialise(cfg, lines, feed, ready, cycles):
+def _serialise(cfg, lines, feed, ready, cycles, at=None):
     """Run a LineSerialiser: ``feed`` maps a cycle to (beat payload dict, done stats or None);
-    ``ready(cycle)`` is the consumer. Returns the words taken and the overflow flag per cycle."""
+    ``ready(cycle)`` is the consumer. Returns the words taken and the overflow flag per cycle; the
+    cycles at which the words were taken go to ``at`` if given."""
     dut = LineSerialiser(cfg, lines=lines)
     taken, overflow = [], []
+    at = [] if at is None else at
 
     async def bench(ctx):
         for t in range(cycles):
@@ -370,6 +372,7 @@ def _serialise(cfg, lines, feed, ready, cycles):
             if r and ctx.get(dut.o.valid):
                 p = ctx.get(dut.o.payload)
                 taken.append((p.data, p.first, p.last))
+                at.append(t)
             overflow.append(ctx.get(dut.overflow))
             await ctx.tick()
 
@@ -414,6 +417,17 @@ def test_serialiser_sends_each_line_as_one_packet_under_backpressure(rng):
     first_bad = next((i for i, (a, b) in enumerate(zip(taken, expect)) if a != b), None)
     assert first_bad is None, f"word {first_bad}: got {taken[first_bad]}, expected {expect[first_bad]}"
     assert len(taken) == len(expect)
+
+
+def test_serialiser_latency_and_back_to_back_packets(rng):
+    cfg = SMALL
+    beats, n = cfg.width // cfg.lanes, packet_words(cfg)
+    feed, expect, _ = _lines(cfg, rng, 2)   # the two lines' beats on cycles 0 .. 2 * beats - 1
+    at = []
+    taken, _ = _serialise(cfg, 4, feed, lambda t: True, 2 * n + 20, at)
+    assert taken == expect
+    assert at[0] == (beats - 1) + 2                        # 2 cycles after the first line's done
+    assert at == list(range(at[0], at[0] + 2 * n))         # every word, both packets, back to back
 
 
 def test_serialiser_holds_exactly_its_lines_then_overflows_and_stays_overflowed(rng):
