@@ -323,20 +323,26 @@ if cocotb:
 
 # ---- pytest side ------------------------------------------------------------------------------
 def engine_cfg(name: str) -> Config:
-    if name == "stop":  # a line that stops early at the threshold (the segment sweep's exact match)
+    """A configuration by name: a mode, ``stop`` (the paper GA with a threshold real lines reach in
+    their first generation), or ``<mode>-small`` (160x120 lines of the same pair, 16 disparity
+    levels, 8 genes: every check in a fraction of the cycles, for Icarus)."""
+    if name == "stop":
         return dataclasses.replace(preset("paper"), mode="custom", stop_cost_per_pixel=2000)
+    if name.endswith("-small"):
+        return dataclasses.replace(preset(name[:-6]), mode="custom", width=160, height=120, disp_max=15)
     return preset(name)
 
 
 CASES = [
     # (simulator, configuration, lines, cocotb tests): 20 real lines per mode and every check on
-    # Verilator; Icarus, about 100x slower, runs one full 100-generation paper line, the segment
-    # checks and an early stop here, and 20 lines per mode in the slow suite (test_line_engine_icarus_20)
+    # Verilator; Icarus, a few hundred cycles per second on the full engine, runs every check on the
+    # small configuration and an early stop here, and 20 full-size lines per mode in the slow suite
+    # (test_line_engine_icarus_20)
     ("verilator", "paper", list(range(10, 480, 24)), None),
     ("verilator", "segment", list(range(200, 220)), None),
     ("verilator", "stop", [100, 300], None),
-    ("icarus", "paper", [250], "check_real_lines"),
-    ("icarus", "segment", [300, 301, 302], None),
+    ("icarus", "paper-small", [40, 80], "check_real_lines"),  # the other checks: segment-small
+    ("icarus", "segment-small", [60, 61, 62], None),
     ("icarus", "stop", [100], "check_real_lines"),
 ]
 
