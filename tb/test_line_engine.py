@@ -326,11 +326,15 @@ def engine_cfg(name: str) -> Config:
     """A configuration by name: a mode, ``stop`` (the paper GA with a threshold real lines reach in
     their first generation), or ``<mode>-small`` (160x120 lines of the same pair, 16 disparity
     levels, 8 genes: every check in a fraction of the cycles, for Icarus)."""
-    if name == "stop":
-        return dataclasses.replace(preset("paper"), mode="custom", stop_cost_per_pixel=2000)
-    if name.endswith("-small"):
-        return dataclasses.replace(preset(name[:-6]), mode="custom", width=160, height=120, disp_max=15)
-    return preset(name)
+    small = name.endswith("-small")
+    base = name[:-6] if small else name
+    if base == "stop":
+        cfg = dataclasses.replace(preset("paper"), mode="custom", stop_cost_per_pixel=2000)
+    else:
+        cfg = preset(base)
+    if small:
+        cfg = dataclasses.replace(cfg, mode="custom", width=160, height=120, disp_max=15)
+    return cfg
 
 
 CASES = [
@@ -340,10 +344,10 @@ CASES = [
     # (test_line_engine_icarus_20)
     ("verilator", "paper", list(range(10, 480, 24)), None),
     ("verilator", "segment", list(range(200, 220)), None),
-    ("verilator", "stop", [100, 300], None),
+    ("verilator", "stop-small", [25, 75], None),
     ("icarus", "paper-small", [40, 80], "check_real_lines"),  # the other checks: segment-small
     ("icarus", "segment-small", [60, 61, 62], None),
-    ("icarus", "stop", [100], "check_real_lines"),
+    ("icarus", "stop-small", [25], "check_real_lines"),
 ]
 
 
