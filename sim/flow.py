@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import importlib
 import json
 import os
 import re
@@ -58,19 +59,9 @@ class Block:
     what: str
 
 
-def _board(cfg):
-    from rtl.board import Board
-    return Board(cfg)
-
-
-def _serialiser(cfg):
-    from rtl.board import LineSerialiser
-    return LineSerialiser(cfg)
-
-
 def _make(module: str, cls: str, **kwargs):
+    """``cls(cfg, **kwargs)`` of ``module``, imported when first used (the command line starts fast)."""
     def make(cfg):
-        import importlib
         return getattr(importlib.import_module(module), cls)(cfg, **kwargs)
     return make
 
@@ -87,7 +78,7 @@ def _haptic(cfg):
 
 #: Every block of the design, in the order of the reports; one line per block.
 BLOCKS = [
-    Block("board", _board, "board-level wrapper: Top, line serialiser, selection shift register"),
+    Block("board", _make("rtl.board", "Board"), "board wrapper: Top, line serialiser, selection register"),
     Block("top", _make("rtl.top", "Top"), "stereo engine: cameras, smoothers, line memories, engine"),
     Block("line_engine", _make("rtl.line_engine", "LineEngine", banks=2, camera_order=True),
           "scan-line engine as the Top uses it (two line-memory pairs, camera order)"),
@@ -101,7 +92,7 @@ BLOCKS = [
     Block("crossover", _make("rtl.operators", "Crossover"), "crossover operator"),
     Block("mutation", _make("rtl.operators", "Mutation"), "mutation operator"),
     Block("control", _control, "one-hot control unit"),
-    Block("line_serialiser", _serialiser, "disparity beats to 16-bit packets (board output)"),
+    Block("line_serialiser", _make("rtl.board", "LineSerialiser"), "disparity beats to 16-bit packets"),
     Block("haptic", _haptic, "vibrator driver (warning chain; not inside the board)"),
 ]
 _BY_NAME = {b.name: b for b in BLOCKS}
