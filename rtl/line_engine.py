@@ -199,17 +199,22 @@ class LineEngine(wiring.Component):
         g0, g1 = Signal(signed(cfg.gene_bits)), Signal(signed(cfg.gene_bits))
         nxt = [d.best[k + 1] for k in range(n - 1)] + [d.best[n - 1]]  # d_n holds d_(n-1)
         m.d.comb += [g0.eq(Array(d.best[k] for k in range(n))[seg_i]), g1.eq(Array(nxt)[seg_i])]
+        # two stages: the gene pair of the beat, then N = d_i * m + (d_(i+1) - d_i) * r per lane
+        base = Signal(signed(cfg.disparity_bits))
+        delta = Signal(signed(cfg.gene_bits + 1))
+        sub_q = Signal.like(sub)
+        m.d.sync += [base.eq(g0 * msp), delta.eq(g1 - g0), sub_q.eq(sub)]
         disp = Signal(disparity_layout(cfg))
         rev = self._camera_order
         for r in range(lanes):
-            rr = sub * lanes + r if per_seg > 1 else Const(r)
-            m.d.sync += disp[lanes - 1 - r if rev else r].eq(g0 * msp + (g1 - g0) * rr)
+            rr = sub_q * lanes + r if per_seg > 1 else Const(r)
+            m.d.sync += disp[lanes - 1 - r if rev else r].eq(base + delta * rr)
         first_seg, first_sub = (n - 1, per_seg - 1) if rev else (0, 0)
         step_seg = -1 if rev else 1
-        emitting = st.OUT & (d.ph == 2)
-        m.d.sync += self.disp.valid.eq(emitting)
-        m.d.comb += [self.disp.payload.eq(disp), self.done.eq(st.OUT & (d.ph == 3)),
-                     cond.emitted.eq(st.OUT & (d.ph == 3))]
+        emitting = Signal()
+        m.d.sync += [emitting.eq(st.OUT & (d.ph == 2)), self.disp.valid.eq(emitting)]
+        m.d.comb += [self.disp.payload.eq(disp), self.done.eq(st.OUT & (d.ph == 4)),
+                     cond.emitted.eq(st.OUT & (d.ph == 4))]
         with m.If(st.OUT):
             with m.If(d.ph == 0):
                 m.d.comb += d.rd_addr.eq(best_idx)
@@ -229,6 +234,8 @@ class LineEngine(wiring.Component):
                     m.d.sync += seg_i.eq(seg_i + step_seg)
                 with m.If(beat == beats - 1):
                     m.d.sync += d.ph.eq(3)
+            with m.Elif(d.ph == 3):  # the last beat is in the second stage
+                m.d.sync += d.ph.eq(4)
             with m.Else():  # the last beat is on disp; done
                 m.d.sync += d.ph.eq(0)
         return m
