@@ -46,13 +46,13 @@ sim: $(STAMP)
 	  $(if $(OUT),--out $(OUT)) $(if $(WAVES),--waves)
 
 verilog: $(STAMP)
-	$(BIN)/seeing-eye verilog --out build/verilog
+	$(BIN)/seeing-eye verilog --mode $(MODE) --out build/verilog
 
 ise: $(STAMP)
-	$(BIN)/seeing-eye ise --out build/ise
+	$(BIN)/seeing-eye ise --mode $(MODE) --out build/ise
 
 synth: $(STAMP)
-	$(BIN)/seeing-eye synth --out build/synth
+	$(BIN)/seeing-eye synth --mode $(MODE) --out build/synth
 
 clean:
 	rm -rf build .pytest_cache
