@@ -84,7 +84,10 @@ def output_folder(path: str):
     finally:
         if ok:
             for name in sorted(os.listdir(stage)):
-                os.replace(os.path.join(stage, name), os.path.join(path, name))
+                target = os.path.join(path, name)
+                if os.path.isdir(target) and not os.path.islink(target):
+                    shutil.rmtree(target)  # an output folder of a previous run: replaced whole
+                os.replace(os.path.join(stage, name), target)
         shutil.rmtree(stage, ignore_errors=True)
         if not ok:
             for c in created:

@@ -113,3 +113,15 @@ def test_console_script_installed():
     exe = os.path.join(os.path.dirname(sys.executable), "seeing-eye")
     res = subprocess.run([exe, "match", "--list-modes"], capture_output=True, text=True)
     assert res.returncode == 0 and res.stdout.split()[:2] == ["paper", "segment"]
+
+
+def test_output_folder_replaces_its_own_subfolders(tmp_path):
+    from golden.pipeline import output_folder
+
+    out = tmp_path / "o"
+    for text in ("first", "second"):
+        with output_folder(str(out)) as stage:
+            os.makedirs(os.path.join(stage, "work"))
+            with open(os.path.join(stage, "work", "f.txt"), "w") as f:
+                f.write(text)
+    assert (out / "work" / "f.txt").read_text() == "second"
