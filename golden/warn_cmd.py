@@ -52,7 +52,7 @@ def add_parser(sub):
     cam.add_argument("--baseline-m", type=float, help="distance between the cameras in m (default 0.06)")
     cam.add_argument("--camera-height-m", type=float, help="camera height above the floor in m (default 1.6)")
     cam.add_argument("--horizon-row", type=float,
-                     help="image row of the horizon (default 120 of 480: looking 13.5 degrees down)")
+                     help="image row of the horizon (default 120 of 480: looking 13.4 degrees down)")
     w.add_argument("--fps", type=float, help="frame rate (default: the video's, else 10)")
     w.add_argument("--line-step", type=int, default=4,
                    help="match every N-th line (default 4: full disparity resolution, a quarter of the "

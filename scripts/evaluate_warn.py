@@ -58,8 +58,7 @@ def main(argv=None) -> int:
             return code
         os.makedirs(os.path.join(args.docs, "images"), exist_ok=True)
         strip = cv2.imread(os.path.join(demo, "strip.png"))
-        small = cv2.resize(strip, None, fx=0.75, fy=0.75, interpolation=cv2.INTER_AREA)
-        cv2.imwrite(os.path.join(args.docs, "images", "warning_strip.png"), small,
+        cv2.imwrite(os.path.join(args.docs, "images", "warning_strip.png"), strip,
                     [cv2.IMWRITE_PNG_COMPRESSION, 9])
         shutil.copy(os.path.join(demo, "warnings.wav"), os.path.join(args.docs, "warning.wav"))
         outputs = (os.path.join(args.docs, "images", "warning_strip.png"),
