@@ -260,7 +260,9 @@ def test_haptic_lints_clean(name, request):
     h = CONFIGS.get(name, HapticConfig())
     path = write_verilog(Haptic(h), "haptic", build_dir(request))
     res = lint(path, "haptic")
-    assert res.returncode == 0, res.stdout + res.stderr
+    out = res.stdout + res.stderr
+    assert res.returncode == 0, out
+    assert "%Warning" not in out and "%Error" not in out, out
 
 
 def test_haptic_refuses_a_bad_config():
