@@ -363,6 +363,9 @@ def _run_pairs(args, first, pairs, count, fps, matcher, stage, source, tagger=No
     crop = 0
     if matcher in ("paper", "segment") and w % 20:
         crop = w % 20  # the matcher needs a multiple of the control-point spacing (20 px)
+    if matcher in ("paper", "segment") and w - crop < 40:
+        raise InputError(f"frames are {w} pixels wide: the golden matcher needs at least 40 (two control "
+                         "points 20 pixels apart)")
     cam = _camera(args, w - crop, h)
     if args.horizon_row is None and cam.horizon_row >= cam.height:
         raise InputError("camera: the horizon row lies below the image")

@@ -7,6 +7,7 @@ import shutil
 import wave
 
 import cv2
+import numpy as np
 import pytest
 
 from golden.camera import Camera
@@ -160,6 +161,14 @@ def test_different_sizes_refused(frames, tmp_path, capsys):
     cv2.imwrite(str(big / "0002.png"), cv2.resize(img, (200, 120)))
     refused(["warn", "--left", str(frames / "left"), "--right", str(big), "--matcher", "bm"], capsys,
             tmp_path / "o", "frame 2: left is 160x120 but right is 200x120")
+
+
+def test_too_narrow_for_the_matcher(tmp_path, capsys):
+    for side in ("l", "r"):
+        (tmp_path / side).mkdir()
+        cv2.imwrite(str(tmp_path / side / "0.png"), np.full((30, 30), 128, np.uint8))
+    refused(["warn", "--left", str(tmp_path / "l"), "--right", str(tmp_path / "r")], capsys, tmp_path / "o",
+            "frames are 30 pixels wide")
 
 
 def test_nothing_left_in_an_existing_folder(frames, tmp_path, capsys):
