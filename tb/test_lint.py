@@ -7,10 +7,16 @@ from functools import partial
 
 import pytest
 
-from golden.config import Config
+from golden.config import Config, preset
+from golden.haptic import HapticConfig
 from rtl.board import Board
+from rtl.control import Control
+from rtl.fitness import Fitness
 from rtl.gene_bank import GeneBank
+from rtl.haptic import Haptic
+from rtl.line_engine import LineEngine
 from rtl.line_memory import LeftLineMemory, RightLineMemory
+from rtl.operators import CreateGene, Crossover, Mutation
 from rtl.rng import RandomSource
 from rtl.smoother import Smoother
 from rtl.top import Top
@@ -26,8 +32,18 @@ BLOCKS = [
     ("right_line_memory", RightLineMemory),
     ("right_line_memory_1_lane", partial(RightLineMemory, lanes=1)),
     ("gene_bank", GeneBank),
+    ("fitness", Fitness),
+    ("create_gene", CreateGene),
+    ("crossover", Crossover),
+    ("mutation", Mutation),
+    ("control", lambda cfg: Control()),
+    ("line_engine", LineEngine),
+    ("line_engine_segment", lambda cfg: LineEngine(preset("segment"))),
+    ("line_engine_banked", lambda cfg: LineEngine(cfg, banks=2, camera_order=True)),
     ("top", Top),
+    ("top_segment", lambda cfg: Top(preset("segment"))),
     ("board", Board),
+    ("haptic", lambda cfg: Haptic(HapticConfig())),
 ]
 
 
