@@ -38,7 +38,7 @@ demo: $(STAMP)
 	$(BIN)/seeing-eye match --demo --mode segment --out build/demo
 
 evaluate: $(STAMP)
-	$(BIN)/python scripts/evaluate.py --out docs
+	$(BIN)/python scripts/evaluate.py --out docs --readme README.md
 
 sim: $(STAMP)
 	$(BIN)/seeing-eye sim --simulator $(SIM) --mode $(MODE) --seed $(SEED) --clock-mhz $(CLOCK_MHZ) \
