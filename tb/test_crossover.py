@@ -59,12 +59,17 @@ async def _stream(dut, items, drive, read, expect, what, corrupt=False):
     assert not int(dut.child_valid.value), f"{what}: child_valid without input"
 
 
-async def _crossover(dut, corrupt=False):
+async def operator_setup(dut):
+    """Reset an operator with its input idle; return the configuration and the seeded generator."""
     cfg = env_config()
     rng = np.random.default_rng(env_seed())
-    tb = Clocked(dut)
     dut.valid.value = 0
-    await tb.reset()
+    await Clocked(dut).reset()
+    return cfg, rng
+
+
+async def _crossover(dut, corrupt=False):
+    cfg, rng = await operator_setup(dut)
     n = cfg.n_genes
     cs = citizens(rng, cfg, 40)
     items = []

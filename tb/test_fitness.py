@@ -142,6 +142,13 @@ class FitnessTB:
         d.load__valid.value = 0
         self.il, self.ir = il, ir
 
+    async def load_random(self):
+        """Load a random pair of lines (full pixel range) and mark the next citizen as a call's first."""
+        top = self.cfg.max_pixel
+        await self.load(self.rng.integers(0, top + 1, self.cfg.width),
+                        self.rng.integers(0, top + 1, self.cfg.width))
+        self._call_sent = self.sent
+
     def expected(self, genes):
         return self.evaluate(self.il[None], self.ir[None], np.asarray(genes, np.int16)[None, None],
                              self.cfg)[0, 0].astype(int)
@@ -293,14 +300,10 @@ if cocotb:
         """Random lines, random citizens back to back; II and latency measured."""
         tb = FitnessTB(dut)
         await tb.start()
-        top = tb.cfg.max_pixel
         for _ in range(env_json("FITNESS_RANDOM_LINES", 2)):
-            il = tb.rng.integers(0, top + 1, tb.cfg.width)
-            ir = tb.rng.integers(0, top + 1, tb.cfg.width)
-            await tb.load(il, ir)
-            cits = _thresholds(tb.rng, tb, _random_genes(tb.rng, tb.cfg, env_json("FITNESS_CITIZENS", 6)))
-            tb._call_sent = tb.sent
-            await tb.run(cits)
+            await tb.load_random()
+            genes = _random_genes(tb.rng, tb.cfg, env_json("FITNESS_CITIZENS", 6))
+            await tb.run(_thresholds(tb.rng, tb, genes))
         assert tb.intervals and set(tb.intervals) == {tb.ii}, f"II measured {sorted(set(tb.intervals))}"
         assert set(tb.latencies) == {tb.depth}, f"latency measured {sorted(set(tb.latencies))}"
         assert set(tb.seg_offsets) == {tb.depth}, f"segment offsets measured {sorted(set(tb.seg_offsets))}"
@@ -377,11 +380,7 @@ if cocotb:
         """Idle cycles (up to 2 II) before half of the citizens, so the pipeline also drains."""
         tb = FitnessTB(dut)
         await tb.start()
-        top = tb.cfg.max_pixel
-        il = tb.rng.integers(0, top + 1, tb.cfg.width)
-        ir = tb.rng.integers(0, top + 1, tb.cfg.width)
-        await tb.load(il, ir)
-        tb._call_sent = tb.sent
+        await tb.load_random()
         genes = _random_genes(tb.rng, tb.cfg, env_json("FITNESS_CITIZENS", 6) * 2)
         await tb.run(_thresholds(tb.rng, tb, genes), idle=0.5)
         assert set(tb.latencies) == {tb.depth}
@@ -392,10 +391,7 @@ if cocotb:
         tb = FitnessTB(dut)
         await tb.start()
         d, cfg = tb.dut, tb.cfg
-        top = cfg.max_pixel
-        il = tb.rng.integers(0, top + 1, cfg.width)
-        ir = tb.rng.integers(0, top + 1, cfg.width)
-        await tb.load(il, ir)
+        await tb.load_random()
         d.i__payload.value = pack(tb.cit_layout, genes=[int(v) for v in _random_genes(tb.rng, cfg)[0]], tag=1)
         d.i__valid.value = 1
         for _ in range(tb.ii + tb.depth // 2):  # one citizen accepted, the next one half walked
@@ -416,11 +412,7 @@ if cocotb:
         """A deliberately wrong expectation (one segment cost off by one) must fail the check."""
         tb = FitnessTB(dut)
         await tb.start()
-        top = tb.cfg.max_pixel
-        il = tb.rng.integers(0, top + 1, tb.cfg.width)
-        ir = tb.rng.integers(0, top + 1, tb.cfg.width)
-        await tb.load(il, ir)
-        tb._call_sent = tb.sent
+        await tb.load_random()
         await tb.run(_thresholds(tb.rng, tb, _random_genes(tb.rng, tb.cfg, 3)),
                      corrupt=(1, tb.cfg.n_genes // 2))
 

@@ -4,9 +4,17 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_crossover import OPERATOR_CASES, _stream, citizens, operator_cfg, pack_citizen, unpack_citizen
+from test_crossover import (
+    OPERATOR_CASES,
+    _stream,
+    citizens,
+    operator_cfg,
+    operator_setup,
+    pack_citizen,
+    unpack_citizen,
+)
 
-from common import Clocked, env_config, env_seed, mismatch, run_block
+from common import env_config, env_seed, mismatch, run_block
 from golden.ga import mutate, step
 
 try:
@@ -17,11 +25,7 @@ except ImportError:  # pragma: no cover
 
 
 async def _replace(dut, corrupt=False):
-    cfg = env_config()
-    rng = np.random.default_rng(env_seed())
-    tb = Clocked(dut)
-    dut.valid.value = 0
-    await tb.reset()
+    cfg, rng = await operator_setup(dut)
     n = cfg.n_genes
     items = []
     for k, c in enumerate(citizens(rng, cfg, 40)):
