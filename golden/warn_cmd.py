@@ -42,9 +42,9 @@ def add_parser(sub):
     src.add_argument("--scene", help="render a generated scene first: bin, wall, branch, step, corridor")
     src.add_argument("--evaluate", action="store_true",
                      help="run every scene at 10 and 30 fps, print the table")
-    w.add_argument("--matcher", default="segment",
-                   help="paper | segment (the golden GA modes), bm | sgbm (OpenCV); with --evaluate a "
-                        "comma-separated list (default there: paper,segment)")
+    w.add_argument("--matcher", default=None,
+                   help="paper | segment (the golden GA modes), bm | sgbm (OpenCV); default segment; "
+                        "with --evaluate a comma-separated list (default there: paper,segment)")
     w.add_argument("--detector", default="robust", choices=("robust", "paper", "percentile"),
                    help="obstacle rule (default robust; paper: the top-20 %% rule as printed)")
     cam = w.add_argument_group("camera (defaults: a 640x480 glasses camera, scaled to the frame size)")
@@ -336,7 +336,7 @@ def run(args) -> int:
         raise InputError("give --left and --right, or --scene NAME, or --evaluate")
     if args.evaluate:
         return _run_evaluate(args)
-    matcher = args.matcher
+    matcher = args.matcher = args.matcher or "segment"
     if matcher not in MATCHER_CHOICES:
         raise InputError(f"--matcher {matcher!r}: choose one of {', '.join(MATCHER_CHOICES)}")
     if args.scene:
@@ -454,8 +454,7 @@ def _run_evaluate(args) -> int:
     from .scenes import SCENES
     from .warn_eval import MATCHERS, detail_table, evaluate, summary_table
 
-    matchers = tuple(m.strip() for m in (args.matcher if args.matcher != "segment" or "," in args.matcher
-                                         else "paper,segment").split(",") if m.strip())
+    matchers = tuple(m.strip() for m in (args.matcher or "paper,segment").split(",") if m.strip())
     bad = [m for m in matchers if m not in MATCHERS]
     if bad:
         raise InputError(f"--matcher {bad[0]!r}: choose from {', '.join(MATCHERS)}")

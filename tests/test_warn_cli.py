@@ -104,6 +104,17 @@ def test_evaluate_small(tmp_path, capsys):
     assert "in-path warned >= 2 s" in (out / "evaluation.md").read_text()
 
 
+def test_evaluate_runs_only_the_named_matcher(tmp_path, capsys):
+    """``--matcher segment`` with --evaluate means segment alone, not the default pair."""
+    out = tmp_path / "e"
+    code, stdout, err = run(["warn", "--evaluate", "--matcher", "segment", "--eval-scenes", "bin",
+                             "--eval-fps", "10", "--max-frames", "2", "--line-step", "48", "--cache", "",
+                             "--out", str(out)], capsys)
+    assert code == 0, err
+    rows = json.loads((out / "evaluation.json").read_text())
+    assert {r["matcher"] for r in rows} == {"segment"}, stdout
+
+
 def refused(argv, capsys, out, fragment):
     code, _, err = run(argv + ["--out", str(out)], capsys)
     assert code == 2
