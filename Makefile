@@ -15,7 +15,7 @@ RIGHT     ?=
 WAVES     ?=
 JOBS      ?= 2
 
-.PHONY: install test test-all lint evaluate demo sim sim-icarus verilog ise synth clean
+.PHONY: install test test-all lint evaluate demo sim sim-icarus warn-soak verilog ise synth clean
 
 install: $(STAMP)
 
@@ -27,7 +27,7 @@ $(STAMP): pyproject.toml scripts/install.sh
 test: $(STAMP)
 	$(BIN)/pytest -n $(JOBS) -m "not slow"
 
-# Everything, including the long runs (full frames on Icarus, soaks).
+# Every test, including the slow ones (20-line engines and a paper line on Icarus, ~30 min).
 test-all: $(STAMP)
 	$(BIN)/pytest -n $(JOBS)
 
@@ -44,6 +44,14 @@ sim: $(STAMP)
 	$(BIN)/seeing-eye sim --simulator $(SIM) --mode $(MODE) --seed $(SEED) --clock-mhz $(CLOCK_MHZ) \
 	  $(if $(LEFT),--left $(LEFT)) $(if $(RIGHT),--right $(RIGHT)) $(if $(LINES),--lines $(LINES)) \
 	  $(if $(OUT),--out $(OUT)) $(if $(WAVES),--waves)
+
+# The full default frame on Icarus: hours (about 10 h paper, 3 h segment on this machine).
+sim-icarus: $(STAMP)
+	$(MAKE) sim SIM=icarus OUT=$(or $(OUT),build/sim-icarus)
+
+# False-warning soak: the clear corridor at 8 unseen seeds, 4 minutes of walking (about 40 min).
+warn-soak: $(STAMP)
+	$(BIN)/python scripts/warn_soak.py --seeds 2-9 --out build/warn-soak
 
 verilog: $(STAMP)
 	$(BIN)/seeing-eye verilog --mode $(MODE) --out build/verilog
