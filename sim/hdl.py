@@ -194,9 +194,15 @@ def run_cocotb(sim: str, component, toplevel: str, test_module: str, build_dir: 
     return results
 
 
-def lint(path: Path, toplevel: str) -> subprocess.CompletedProcess:
-    """``verilator --lint-only -Wall`` on a Verilog file, with :data:`LINT_WAIVERS`."""
+def lint(path: Path, toplevel: str, sim: str = "verilator") -> subprocess.CompletedProcess:
+    """Lint a Verilog file with one simulator's front end: ``verilator --lint-only -Wall`` with
+    :data:`LINT_WAIVERS`, or ``iverilog -g2001 -Wall`` (the design's own Verilog-2001, not the
+    ``always_comb`` copy Icarus simulates; no waivers)."""
     env = tool_env()
-    cmd = ["verilator", "--lint-only", "-Wall", "--top-module", toplevel]
-    cmd += [f"-Wno-{w}" for w in LINT_WAIVERS] + [str(path)]
+    _check_simulator(sim, env)
+    if sim == "verilator":
+        cmd = ["verilator", "--lint-only", "--quiet", "-Wall", "--top-module", toplevel]
+        cmd += [f"-Wno-{w}" for w in LINT_WAIVERS] + [str(path)]
+    else:
+        cmd = ["iverilog", "-g2001", "-Wall", "-o", os.devnull, "-s", toplevel, str(path)]
     return subprocess.run(cmd, env=env, capture_output=True, text=True)

@@ -1,5 +1,6 @@
 """Every RTL block's Verilog passes ``verilator --lint-only -Wall`` with only the waivers listed (with
-their reasons) in :data:`sim.hdl.LINT_WAIVERS`. Adding a block is one line in :data:`BLOCKS`."""
+their reasons) in :data:`sim.hdl.LINT_WAIVERS`, and ``iverilog -g2001 -Wall`` with none: no output at
+all from either. Adding a block is one line in :data:`BLOCKS`."""
 
 from __future__ import annotations
 
@@ -20,7 +21,7 @@ from rtl.operators import CreateGene, Crossover, Mutation
 from rtl.rng import RandomSource
 from rtl.smoother import Smoother
 from rtl.top import Top
-from sim.hdl import BUILD, lint, write_verilog
+from sim.hdl import BUILD, SIMULATORS, lint, write_verilog
 
 #: (top-level name, a function of the Config returning the component)
 BLOCKS = [
@@ -47,10 +48,21 @@ BLOCKS = [
 ]
 
 
+@pytest.mark.parametrize("sim", SIMULATORS)
 @pytest.mark.parametrize("name,make", BLOCKS, ids=[name for name, _ in BLOCKS])
-def test_lint(name, make):
-    path = write_verilog(make(Config()), name, BUILD / "lint" / name)
-    res = lint(path, name)
-    out = res.stdout + res.stderr
+def test_lint(name, make, sim):
+    path = write_verilog(make(Config()), name, BUILD / "lint" / sim / name)
+    res = lint(path, name, sim)
+    out = (res.stdout + res.stderr).strip()
     assert res.returncode == 0, out
-    assert "%Warning" not in out and "%Error" not in out, out
+    assert out == "", out
+
+
+@pytest.mark.parametrize("sim", SIMULATORS)
+def test_lint_reports_a_warning(sim, tmp_path):
+    """The check above means something: an implicit net, which both front ends warn about, fails it."""
+    bad = tmp_path / "bad.v"
+    bad.write_text("module bad(input [3:0] a, output [3:0] y);\n  assign w = a[0];\n"
+                   "  assign y = {a[3:1], w};\nendmodule\n")
+    res = lint(bad, "bad", sim)
+    assert "implicit" in (res.stdout + res.stderr).lower()
