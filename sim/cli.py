@@ -13,7 +13,7 @@ import sys
 
 from golden.io import InputError
 
-__all__ = ["COMMANDS", "main"]
+__all__ = ["COMMANDS", "add_design_command", "main"]
 
 #: Subcommand modules, in the order ``seeing-eye --help`` lists them.
 COMMANDS = [
@@ -24,6 +24,16 @@ COMMANDS = [
     "sim.ise_cmd",
     "sim.synth_cmd",
 ]
+
+
+def add_design_command(sub, name: str, help: str, run, out: str):
+    """A subcommand that elaborates the design of one matcher mode into an output folder (``verilog``,
+    ``ise``, ``synth``): its parser, with ``--mode`` and ``--out``."""
+    s = sub.add_parser(name, help=help)
+    s.add_argument("--mode", default="paper", help="matcher mode (seeing-eye match --list-modes)")
+    s.add_argument("--out", default=out, help=f"output folder (default {out})")
+    s.set_defaults(func=run)
+    return s
 
 
 class Parser(argparse.ArgumentParser):

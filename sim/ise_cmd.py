@@ -6,17 +6,15 @@ import sys
 
 from golden.pipeline import output_folder, parse_mode
 
+from .cli import add_design_command
 from .flow import ISE_NAME, FlowError, write_ise_plan
 
 __all__ = ["add_parser", "run"]
 
 
 def add_parser(sub):
-    s = sub.add_parser("ise", help="write the ISE build plan (Verilog, .xst, .prj, .ucf, build script) "
-                                   "of the board for the XC4VFX60; pins are named placeholders")
-    s.add_argument("--mode", default="paper", help="matcher mode (seeing-eye match --list-modes)")
-    s.add_argument("--out", default="build/ise", help="output folder (default build/ise)")
-    s.set_defaults(func=run)
+    add_design_command(sub, "ise", "write the ISE build plan (Verilog, .xst, .prj, .ucf, build script) "
+                       "of the board for the XC4VFX60; pins are named placeholders", run, "build/ise")
 
 
 def run(args) -> int:

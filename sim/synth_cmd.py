@@ -8,20 +8,18 @@ import sys
 from golden.io import InputError
 from golden.pipeline import output_folder, parse_mode
 
+from .cli import add_design_command
 from .flow import BLOCKS, FlowError, check_fits, parse_blocks, stderr_progress, synth_report
 
 __all__ = ["add_parser", "run"]
 
 
 def add_parser(sub):
-    s = sub.add_parser("synth", help="Yosys synth_xilinx -family xc4v of the board and every block: "
-                                     "resources against the XC4VFX60 and logic depth")
-    s.add_argument("--mode", default="paper", help="matcher mode (seeing-eye match --list-modes)")
-    s.add_argument("--out", default="build/synth", help="output folder (default build/synth)")
+    s = add_design_command(sub, "synth", "Yosys synth_xilinx -family xc4v of the board and every block: "
+                           "resources against the XC4VFX60 and logic depth", run, "build/synth")
     s.add_argument("--top", default="board", help="the design report.json leads with (default board)")
     s.add_argument("--blocks", default="all", help="blocks synthesized besides the top: all (default), "
                    "none, or a comma-separated list")
-    s.set_defaults(func=run)
 
 
 def run(args) -> int:

@@ -6,17 +6,15 @@ import sys
 
 from golden.pipeline import output_folder, parse_mode
 
+from .cli import add_design_command
 from .flow import FlowError, stderr_progress, write_sources
 
 __all__ = ["add_parser", "run"]
 
 
 def add_parser(sub):
-    s = sub.add_parser("verilog", help="write the top level and every block as Verilog-2001 (for XST "
-                                       "and other tools), one file each, with a manifest")
-    s.add_argument("--mode", default="paper", help="matcher mode (seeing-eye match --list-modes)")
-    s.add_argument("--out", default="build/verilog", help="output folder (default build/verilog)")
-    s.set_defaults(func=run)
+    add_design_command(sub, "verilog", "write the top level and every block as Verilog-2001 (for XST "
+                       "and other tools), one file each, with a manifest", run, "build/verilog")
 
 
 def run(args) -> int:
