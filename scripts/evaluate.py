@@ -243,25 +243,16 @@ README_END = "<!-- evaluate:end -->"
 
 
 def readme_table(rep) -> str:
-    """The README's accuracy table: the anchors, both GA modes (mean and spread over the seeds),
-    the exact optimum and the spline's own limit."""
-    budget = rep["budget_pixel_evaluations"]
-    names = {"StereoBM": "OpenCV StereoBM, block 11", "StereoSGBM": "OpenCV StereoSGBM, block 5"}
-    rows = [{**a, "method": names.get(a["method"], a["method"]), "work": "-"} for a in rep["anchors"]]
-    labels = {"paper": "**paper's GA** (`--mode paper`)",
-              "segment": "**segment GA** (`--mode segment`, recommended)"}
-    for mode in ("paper", "segment"):
-        m = rep["modes"][mode]["mean"]
-        rows.append({**m, "method": labels[mode], "work": f"{100 * m['pixel_evaluations'] / budget:.0f} %"})
-    rows.append({**rep["dp"], "method": "exact optimum of the same cost (DP, a reference, not a mode)",
-                 "work": "-"})
-    rows.append({**rep["spline_fit"], "work": "-"})
-    for r in rows:
-        r["density"] = f"{r['density']:g}"
-    n = len(rep["seeds"])
+    """The README's accuracy table: the rows of :func:`summary_rows` with the README's names."""
+    names = {"StereoBM": "OpenCV StereoBM, block 11", "StereoSGBM": "OpenCV StereoSGBM, block 5",
+             "paper": "**paper's GA** (`--mode paper`)",
+             "segment": "**segment GA** (`--mode segment`, recommended)",
+             "dp": "exact optimum of the same cost (DP, a reference, not a mode)"}
+    rows = [{**r, "density": f"{r['density']:g}", "work": "-" if r["work"] == "(reference)" else r["work"]}
+            for r in summary_rows(rep, names)]
     return table(rows, ["method", "bad2", "bad2_spread", "bad4", "mae", "density", "work"],
-                 ["method", "bad-2 %", f"bad-2 over {n} seeds", "bad-4 %", "MAE px", "density %",
-                  "work (of the paper's budget)"])
+                 ["method", "bad-2 %", f"bad-2 over {len(rep['seeds'])} seeds", "bad-4 %", "MAE px",
+                  "density %", "work (of the paper's budget)"])
 
 
 def update_readme(path: Path, rep) -> None:
@@ -275,16 +266,25 @@ def update_readme(path: Path, rep) -> None:
     print(f"evaluate: rewrote the accuracy table in {path}")
 
 
-def render(rep) -> str:
+def summary_rows(rep, names=None) -> list[dict]:
+    """The accuracy table's rows: the anchors, both GA modes (mean and spread over the seeds), the
+    exact optimum and the spline's own limit, each with its work against the paper's budget.
+    ``names`` renames rows, keyed by anchor name, mode or ``dp``."""
+    names = names or {}
     budget = rep["budget_pixel_evaluations"]
-    rows = []
-    for a in rep["anchors"]:
-        rows.append({**a, "work": "-"})
+    rows = [{**a, "method": names.get(a["method"], a["method"]), "work": "-"} for a in rep["anchors"]]
     for mode in ("paper", "segment"):
         m = rep["modes"][mode]["mean"]
-        rows.append({**m, "work": f"{100 * m['pixel_evaluations'] / budget:.0f} %"})
-    rows.append({**rep["dp"], "work": "(reference)"})
+        rows.append({**m, "method": names.get(mode, m["method"]),
+                     "work": f"{100 * m['pixel_evaluations'] / budget:.0f} %"})
+    rows.append({**rep["dp"], "method": names.get("dp", rep["dp"]["method"]), "work": "(reference)"})
     rows.append({**rep["spline_fit"], "work": "(reference)", "time_s": "-"})
+    return rows
+
+
+def render(rep) -> str:
+    budget = rep["budget_pixel_evaluations"]
+    rows = summary_rows(rep)
     cols = ["method", "bad1", "bad2", "bad2_spread", "bad4", "mae", "density", "work", "time_s"]
     heads = ["method", "bad-1 %", "bad-2 %", "bad-2 over seeds", "bad-4 %", "MAE px", "density %",
              "work (of the paper's budget)", "time s"]
