@@ -1,0 +1,30 @@
+"""The stereo rig: calibration files, rectification and frame sequences of a two-camera head.
+
+Pure functions and classes for the commands to call; every user mistake raises :class:`RigError`
+(a ``ValueError``) with one line naming the file and the problem.
+"""
+
+from .calibration import (
+    StereoCalibration,
+    load_calibration,
+    read_opencv,
+    read_sensor_pair,
+    save_opencv,
+    stereo_rectify,
+)
+from .errors import RigError
+from .rectify import Rectifier, VerticalOffset, match_features, vertical_offset
+
+__all__ = [
+    "RigError",
+    "Rectifier",
+    "StereoCalibration",
+    "VerticalOffset",
+    "load_calibration",
+    "match_features",
+    "read_opencv",
+    "read_sensor_pair",
+    "save_opencv",
+    "stereo_rectify",
+    "vertical_offset",
+]
