@@ -14,14 +14,21 @@ from .calibration import (
 )
 from .errors import RigError
 from .rectify import Rectifier, VerticalOffset, match_features, vertical_offset
+from .sequence import StereoFrame, StereoSequence, load_image, load_sequence, read_asl, read_folders
 
 __all__ = [
     "RigError",
     "Rectifier",
     "StereoCalibration",
+    "StereoFrame",
+    "StereoSequence",
     "VerticalOffset",
     "load_calibration",
+    "load_image",
+    "load_sequence",
     "match_features",
+    "read_asl",
+    "read_folders",
     "read_opencv",
     "read_sensor_pair",
     "save_opencv",

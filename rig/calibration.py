@@ -154,7 +154,8 @@ def load_calibration(source: str | os.PathLike | Sequence[str | os.PathLike]) ->
                 cam0, cam1 = base / "cam0" / "sensor.yaml", base / "cam1" / "sensor.yaml"
                 if cam0.is_file() and cam1.is_file():
                     return read_sensor_pair(cam0, cam1)
-            raise RigError(f"{path}: folder without cam0/sensor.yaml and cam1/sensor.yaml (nor mav0/cam0/...)")
+            raise RigError(f"{path}: folder without cam0/sensor.yaml and cam1/sensor.yaml "
+                           "(nor mav0/cam0/...)")
         return read_opencv(path)
     if len(paths) == 2:
         left, right = (p / "sensor.yaml" if p.is_dir() else p for p in paths)
@@ -176,7 +177,8 @@ def read_opencv(path: str | os.PathLike) -> StereoCalibration:
     fs = _read_storage(path)
     keys = set(fs.root().keys())
     if "intrinsics" in keys and "T_BS" in keys:
-        raise RigError(f"{path}: one camera's sensor.yaml; give both cameras' (cam0 and cam1) or their mav0 folder")
+        raise RigError(f"{path}: one camera's sensor.yaml; give both cameras' (cam0 and cam1) "
+                       "or their mav0 folder")
     values = {name: _array(_find(fs, path, names), path, names[0]) for name, names in OPENCV_KEYS.items()}
     unit = "m"
     unit_node = fs.getNode(UNIT_KEY)
@@ -187,7 +189,8 @@ def read_opencv(path: str | os.PathLike) -> StereoCalibration:
     values["T"] = values["T"] * UNITS[unit]
     baseline = float(np.linalg.norm(values["T"]))
     if baseline > MAX_BASELINE_M:
-        raise RigError(f"{path}: T gives a {baseline:g} m baseline; if T is in millimetres, add '{UNIT_KEY}: mm'")
+        raise RigError(f"{path}: T gives a {baseline:g} m baseline; "
+                       f"if T is in millimetres, add '{UNIT_KEY}: mm'")
     return StereoCalibration(**values, image_size=_read_size(fs, path), source=str(path))
 
 
@@ -204,7 +207,8 @@ def read_sensor_pair(cam0: str | os.PathLike, cam1: str | os.PathLike) -> Stereo
     k1, d1, size1, pose1 = _read_sensor(cam0)
     k2, d2, size2, pose2 = _read_sensor(cam1)
     if size1 != size2:
-        raise RigError(f"{cam0} and {cam1}: resolutions differ ({size1[0]}x{size1[1]} and {size2[0]}x{size2[1]})")
+        raise RigError(f"{cam0} and {cam1}: resolutions differ "
+                       f"({size1[0]}x{size1[1]} and {size2[0]}x{size2[1]})")
     t_10 = np.linalg.inv(pose2) @ pose1
     return StereoCalibration(K1=k1, D1=d1, K2=k2, D2=d2, R=t_10[:3, :3], T=t_10[:3, 3], image_size=size1,
                              source=f"{cam0} + {cam1}")
@@ -339,7 +343,8 @@ def _camera_matrix(value, source, name: str) -> np.ndarray:
     if k.shape != (3, 3):
         raise RigError(f"{source}: {name} must be a 3x3 matrix, got shape {k.shape}")
     if not (k[0, 0] > 0 and k[1, 1] > 0 and np.allclose(k[2], [0, 0, 1])):
-        raise RigError(f"{source}: {name} is not a camera matrix [[fx 0 cx] [0 fy cy] [0 0 1]] with fx, fy > 0")
+        raise RigError(f"{source}: {name} is not a camera matrix [[fx 0 cx] [0 fy cy] [0 0 1]] "
+                       "with fx, fy > 0")
     k.flags.writeable = False
     return k
 
@@ -379,7 +384,8 @@ def _read_size(fs: cv2.FileStorage, path: Path) -> tuple[int, int]:
     for wkey, hkey in SIZE_PAIRS:
         w, h = fs.getNode(wkey), fs.getNode(hkey)
         if not (w.isNone() or h.isNone()):
-            return _size(np.concatenate([_array(w, path, wkey), _array(h, path, hkey)]), path, f"{wkey}/{hkey}")
+            both = np.concatenate([_array(w, path, wkey), _array(h, path, hkey)])
+            return _size(both, path, f"{wkey}/{hkey}")
     pairs = ", ".join(f"{w} + {h}" for w, h in SIZE_PAIRS)
     raise RigError(f"{path}: missing key image_size (or imageSize, {pairs})")
 

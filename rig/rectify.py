@@ -62,7 +62,8 @@ class Rectifier:
         self.alpha = float(alpha)
         r1, r2, p1, p2, q, _roi1, _roi2 = stereo_rectify(calib, self.alpha)
         if abs(p2[1, 3]) > abs(p2[0, 3]):
-            raise RigError(f"{calib.source}: the cameras are one above the other; a side-by-side rig is needed")
+            raise RigError(f"{calib.source}: the cameras are one above the other; "
+                           "a side-by-side rig is needed")
         if p2[0, 3] >= 0:
             raise RigError(f"{calib.source}: the second camera is left of the first; swap left and right")
         self._matrices = {"R1": r1, "R2": r2, "P1": p1, "P2": p2, "Q": q}
@@ -119,7 +120,8 @@ class Rectifier:
         h, w = image.shape[:2]
         cw, ch = self.size
         if (w, h) != (cw, ch):
-            raise RigError(f"{name}: {w}x{h} pixels, but the calibration {self.calib.source} is for {cw}x{ch}")
+            raise RigError(f"{name}: {w}x{h} pixels, but the calibration {self.calib.source} "
+                           f"is for {cw}x{ch}")
         if image.dtype not in (np.uint8, np.uint16, np.int16, np.float32, np.float64):
             raise RigError(f"{name}: pixel type {image.dtype} cannot be remapped")
         map1, map2 = self._maps[side]
@@ -171,9 +173,8 @@ def match_features(left: np.ndarray, right: np.ndarray, *, features: int = 1000,
 
 def vertical_offset(pairs, *, features: int = 1000) -> VerticalOffset:
     """Vertical offset of SIFT matches pooled over an iterable of (left, right) image pairs."""
-    dy = np.concatenate([np.abs(pl[:, 1] - pr[:, 1])
-                         for pl, pr in (match_features(left, right, features=features) for left, right in pairs)]
-                        or [np.zeros(0)])
+    matched = (match_features(left, right, features=features) for left, right in pairs)
+    dy = np.concatenate([np.abs(pl[:, 1] - pr[:, 1]) for pl, pr in matched] or [np.zeros(0)])
     if dy.size == 0:
         return VerticalOffset(float("nan"), float("nan"), 0)
     return VerticalOffset(float(np.median(dy)), float(np.percentile(dy, 90)), int(dy.size))
