@@ -295,7 +295,7 @@ def _find(parent: cv2.FileStorage | cv2.FileNode, path: Path, names: Sequence[st
 
 
 def _node_array(node: cv2.FileNode, where: str) -> np.ndarray:
-    """Numbers of a node: a scalar, a list (flat or of rows), or a rows/cols/data matrix map."""
+    """Numbers of a node: a scalar, a list (flat or of rows), or a matrix map (rows/cols/data, sizes/data)."""
     if node.isInt() or node.isReal():
         return np.array([node.real()])
     if node.isSeq():
@@ -318,6 +318,12 @@ def _node_array(node: cv2.FileNode, where: str) -> np.ndarray:
             shape = (int(rows.real()), int(cols.real()))
             if data.size != shape[0] * shape[1]:
                 raise RigError(f"{where}: {data.size} numbers in data for {shape[0]}x{shape[1]}")
+            return data.reshape(shape)
+        if {"sizes", "data"} <= keys:  # an opencv-nd-matrix, as a 1-D numpy array is written
+            shape = tuple(int(v) for v in _node_array(node.getNode("sizes"), where))
+            data = _node_array(node.getNode("data"), where).reshape(-1)
+            if data.size != int(np.prod(shape)):
+                raise RigError(f"{where}: {data.size} numbers in data for sizes {list(shape)}")
             return data.reshape(shape)
         raise RigError(f"{where}: a matrix is expected, not a map of {', '.join(sorted(keys))}")
     kind = "text" if node.isString() else "nothing"
