@@ -278,6 +278,8 @@ def _read_storage(path: Path) -> cv2.FileStorage:
 def _cv_reason(exc: BaseException) -> str:
     """The parser's own words from an OpenCV persistence error, on one line."""
     text = str(exc.__cause__ or exc)
+    if "convertToCollection" in text:
+        return "a list and a map of keys mixed at one level"
     found = re.search(r"\((\d+)\): ([^']*)'", text)
     if found:
         return f"line {found.group(1)}: {found.group(2).strip()}"
