@@ -10,11 +10,20 @@ from .calibration import (
     read_opencv,
     read_sensor_pair,
     save_opencv,
+    save_sensor_pair,
     stereo_rectify,
 )
 from .errors import RigError
 from .rectify import Rectifier, VerticalOffset, match_features, vertical_offset
-from .sequence import StereoFrame, StereoSequence, load_image, load_sequence, read_asl, read_folders
+from .sequence import (
+    StereoFrame,
+    StereoSequence,
+    load_image,
+    load_sequence,
+    read_asl,
+    read_folders,
+    write_rectified,
+)
 
 __all__ = [
     "RigError",
@@ -32,6 +41,8 @@ __all__ = [
     "read_opencv",
     "read_sensor_pair",
     "save_opencv",
+    "save_sensor_pair",
     "stereo_rectify",
     "vertical_offset",
+    "write_rectified",
 ]

@@ -245,6 +245,42 @@ def save_opencv(calib: StereoCalibration, path: str | os.PathLike) -> Path:
     return path
 
 
+def save_sensor_pair(calib: StereoCalibration, cam0: str | os.PathLike, cam1: str | os.PathLike) -> None:
+    """Write a calibration as two EuRoC ``sensor.yaml`` files that :func:`read_sensor_pair` reads back.
+
+    cam0 is the body frame (identity ``T_BS``); cam1's ``T_BS`` is the inverse of the stereo pose. The
+    format holds no skew and four distortion coefficients: a calibration with either is refused.
+    """
+    poses = (np.eye(4), np.linalg.inv(np.block([[calib.R, calib.T.reshape(3, 1)], [np.zeros((1, 3)), 1]])))
+    texts = []
+    for k, d, pose, name in ((calib.K1, calib.D1, poses[0], "cam0"), (calib.K2, calib.D2, poses[1], "cam1")):
+        if k[0, 1] != 0:
+            raise RigError(f"{calib.source}: a sensor.yaml has no skew, and {name}'s matrix has one")
+        if np.any(d[4:] != 0):
+            raise RigError(f"{calib.source}: a sensor.yaml holds k1 k2 p1 p2 only, and {name} has more")
+        numbers = ", ".join(repr(float(v)) for v in pose.reshape(-1))
+        texts.append("\n".join([
+            "%YAML:1.0",
+            f"# {name} of the stereo calibration {calib.source}",
+            "sensor_type: camera",
+            "T_BS:",
+            "  cols: 4",
+            "  rows: 4",
+            f"  data: [{numbers}]",
+            f"resolution: [{calib.width}, {calib.height}]",
+            "camera_model: pinhole",
+            f"intrinsics: [{', '.join(repr(float(v)) for v in (k[0, 0], k[1, 1], k[0, 2], k[1, 2]))}]",
+            "distortion_model: radial-tangential",
+            f"distortion_coefficients: [{', '.join(repr(float(v)) for v in d[:4])}]",
+            "",
+        ]))
+    for path, text in zip((Path(cam0), Path(cam1)), texts):
+        try:
+            path.write_text(text)
+        except OSError as exc:
+            raise RigError(f"{path}: cannot write ({exc.strerror})") from None
+
+
 # ----------------------------------------------------------------------------------------------- helpers
 
 def _read_storage(path: Path) -> cv2.FileStorage:

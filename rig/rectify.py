@@ -106,6 +106,23 @@ class Rectifier:
     def R2(self) -> np.ndarray:
         return self._matrices["R2"]
 
+    @property
+    def principal_point(self) -> tuple[float, float]:
+        """(cx, cy) of the rectified images, the same in both (``CALIB_ZERO_DISPARITY``)."""
+        return float(self.P1[0, 2]), float(self.P1[1, 2])
+
+    def rectified_calibration(self) -> StereoCalibration:
+        """The calibration of the rectified images: no distortion, no rotation, T along x only.
+
+        Saved with :func:`rig.save_opencv` beside rectified frames, it tells other tools (and this
+        package) that they need no further rectification.
+        """
+        return StereoCalibration(
+            K1=self.P1[:, :3], D1=np.zeros(5), K2=self.P2[:, :3], D2=np.zeros(5), R=np.eye(3),
+            T=[self.P2[0, 3] / self.P2[0, 0], 0.0, 0.0], image_size=self.size,
+            source=f"{self.calib.source}, rectified",
+        )
+
     def rectify(self, left: np.ndarray, right: np.ndarray, *, left_name: str = "left image",
                 right_name: str = "right image") -> tuple[np.ndarray, np.ndarray]:
         """The rectified (left, right) pair, of the same size, channels and dtype as the input.

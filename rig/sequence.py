@@ -15,6 +15,8 @@ numbers), which then needs the same count on both sides.
 
 Every file a pair refers to is checked when the sequence is read, so a missing image is reported
 before any work starts; images are decoded only by :meth:`StereoFrame.load`.
+
+:func:`write_rectified` writes a rectified copy of a sequence, in the same layout, with its calibration.
 """
 
 from __future__ import annotations
@@ -22,17 +24,23 @@ from __future__ import annotations
 import dataclasses
 import os
 import re
+import shutil
+import tempfile
 from pathlib import Path
 
 import cv2
 import numpy as np
 
+from .calibration import save_opencv, save_sensor_pair
 from .errors import RigError
+from .rectify import Rectifier
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".pgm", ".ppm", ".bmp", ".tif", ".tiff")
 # Default tolerance of the timestamp pairing: 1 ms, a fiftieth of a frame at 20 Hz (EuRoC's rate);
 # hardware-synchronised cameras have identical timestamps.
 TOLERANCE_NS = 1_000_000
+# What write_rectified puts in its output folder.
+OUTPUT_ENTRIES = ("mav0", "left", "right", "calibration.yaml")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -164,6 +172,66 @@ def load_sequence(source: str | os.PathLike | tuple | list, *,
     if len(paths) == 2:
         return read_folders(*paths)
     raise RigError(f"frames: give an ASL/EuRoC folder or two folders of images, not {len(paths)} paths")
+
+
+def write_rectified(sequence: StereoSequence, rectifier: Rectifier, out: str | os.PathLike, *,
+                    overwrite: bool = False, progress=None) -> Path:
+    """Rectify every pair of a sequence into the folder ``out``, for other tools and for this package.
+
+    A sequence with timestamps is written in the ASL/EuRoC layout (``mav0/cam0/data/<ts>.png``,
+    ``data.csv`` and a ``sensor.yaml`` of the rectified rig per camera), so :func:`read_asl` and
+    :func:`rig.load_calibration` read the result; a sequence of two folders as ``left/`` and
+    ``right/``. Both get ``calibration.yaml``, the rectified calibration as an OpenCV file.
+
+    Nothing is left half-written: the frames go into a temporary folder beside ``out``, which takes
+    its place once every pair is done. An existing ``out`` must be empty, or, with ``overwrite``, an
+    earlier output of this function. ``progress`` is called with the number of pairs done.
+    """
+    out = Path(out)
+    if out.exists():
+        if not out.is_dir():
+            raise RigError(f"{out}: exists and is not a folder")
+        entries = {p.name for p in out.iterdir()}
+        if entries and not (overwrite and entries <= set(OUTPUT_ENTRIES)):
+            what = "holds files this did not write" if overwrite else "exists and is not empty"
+            raise RigError(f"{out}: {what}; choose another output folder")
+    asl = all(frame.timestamp_ns is not None for frame in sequence)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        work = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    except OSError as exc:
+        raise RigError(f"{out}: cannot create ({exc.strerror})") from None
+    try:
+        calib = rectifier.rectified_calibration()
+        if asl:
+            folders = [work / "mav0" / cam / "data" for cam in ("cam0", "cam1")]
+        else:
+            folders = [work / "left", work / "right"]
+        for folder in folders:
+            folder.mkdir(parents=True)
+        for done, frame in enumerate(sequence, start=1):
+            images = rectifier.rectify(*frame.load(), left_name=str(frame.left), right_name=str(frame.right))
+            for folder, image in zip(folders, images):
+                if not cv2.imwrite(str(folder / f"{frame.name}.png"), image):
+                    raise RigError(f"{folder / frame.name}.png: cannot write")
+            if progress is not None:
+                progress(done)
+        if asl:
+            rows = "".join(f"{frame.timestamp_ns},{frame.name}.png\n" for frame in sequence)
+            for folder in folders:
+                (folder.parent / "data.csv").write_text("#timestamp [ns],filename\n" + rows)
+            save_sensor_pair(calib, folders[0].parent / "sensor.yaml", folders[1].parent / "sensor.yaml")
+        save_opencv(calib, work / "calibration.yaml")
+        if out.exists():
+            shutil.rmtree(out)
+        work.rename(out)
+    except OSError as exc:
+        shutil.rmtree(work, ignore_errors=True)
+        raise RigError(f"{out}: cannot write ({exc.strerror})") from None
+    except BaseException:
+        shutil.rmtree(work, ignore_errors=True)
+        raise
+    return out
 
 
 def _natural(name: str):

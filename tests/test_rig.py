@@ -4,6 +4,7 @@ The EuRoC frames are read in place from ``../shared/data/euroc_micro`` (95 raw 7
 ASL/ETHZ VI-sensor, radial-tangential distortion, one ``sensor.yaml`` per camera).
 """
 
+import dataclasses
 import shutil
 from pathlib import Path
 
@@ -113,14 +114,23 @@ def test_rectification_puts_matched_features_on_one_row(rectifier, raw_pairs):
     for (left, right), (rl, rr) in zip(raw_pairs, rectified):
         assert rl.dtype == np.uint8 and rr.dtype == np.uint8
         assert rl.shape == left.shape == (480, 752) and rr.shape == right.shape
-    raw = rig.vertical_offset(raw_pairs)
+    raw = rig.vertical_offset(raw_pairs[:2])  # the contrast; SIFT is the test's cost
     after = rig.vertical_offset(rectified)
     print(f"vertical offset, median over matched SIFT features: raw {raw.median_px:.2f} px "
           f"({raw.matches} matches), rectified {after.median_px:.3f} px ({after.matches} matches)")
-    assert after.matches >= 500 and raw.matches >= 500
+    assert after.matches >= 600 and raw.matches >= 400
     assert after.median_px < 0.5
     assert raw.median_px > 5.0
     assert raw.median_px > 20 * after.median_px
+
+
+def test_a_slightly_wrong_calibration_fails_the_check(calib, raw_pairs):
+    """The check can fail: with R off by 0.3 degrees about the x axis, rows no longer align."""
+    tilt = cv2.Rodrigues(np.array([[np.radians(0.3)], [0.0], [0.0]]))[0]
+    wrong = rig.Rectifier(dataclasses.replace(calib, R=tilt @ calib.R))
+    offset = rig.vertical_offset([wrong.rectify(*raw_pairs[0])])
+    assert offset.matches >= 100
+    assert offset.median_px > 1.5
 
 
 def test_vertical_offset_sees_a_known_shift():
@@ -416,3 +426,67 @@ def test_unreadable_image(tmp_path):
     with pytest.raises(RigError) as excinfo:
         rig.load_image(tmp_path / "gone.png")
     assert message(excinfo) == f"{tmp_path / 'gone.png'}: no such image"
+
+
+# ---------------------------------------------------------------------------------------- rectified output
+
+def test_rectified_calibration_needs_no_more_rectification(rectifier, raw_pairs):
+    again = rig.Rectifier(rectifier.rectified_calibration())
+    assert again.focal_px == pytest.approx(rectifier.focal_px, rel=1e-6)
+    assert again.baseline_m == pytest.approx(rectifier.baseline_m, rel=1e-12)
+    assert again.principal_point == pytest.approx(rectifier.principal_point, abs=1e-4)
+    left, right = rectifier.rectify(*raw_pairs[1])
+    twice = again.rectify(left, right)
+    assert np.abs(twice[0].astype(int) - left).max() <= 1 and np.abs(twice[1].astype(int) - right).max() <= 1
+
+
+def test_sensor_pair_round_trip(tmp_path, calib):
+    rig.save_sensor_pair(calib, tmp_path / "cam0.yaml", tmp_path / "cam1.yaml")
+    again = rig.load_calibration([tmp_path / "cam0.yaml", tmp_path / "cam1.yaml"])
+    for name in ("K1", "D1", "K2", "D2", "T"):
+        np.testing.assert_allclose(getattr(again, name), getattr(calib, name), rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(again.R, calib.R, atol=1e-14)
+    with pytest.raises(RigError, match="^toy: a sensor.yaml holds k1 k2 p1 p2 only, and cam0 has more$"):
+        rig.save_sensor_pair(toy_calibration(), tmp_path / "a.yaml", tmp_path / "b.yaml")
+
+
+def test_write_rectified_asl(tmp_path, euroc, rectifier):
+    full = rig.read_asl(euroc)
+    short = rig.StereoSequence(full.frames[:3], source="first three")
+    out = rig.write_rectified(short, rectifier, tmp_path / "rectified")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["rectified"]
+    again = rig.read_asl(out)
+    assert [f.timestamp_ns for f in again] == [f.timestamp_ns for f in short]
+    left, right = again[2].load()
+    expected = rectifier.rectify(*short[2].load())
+    np.testing.assert_array_equal(left, expected[0])
+    np.testing.assert_array_equal(right, expected[1])
+    for calib in (rig.load_calibration(out), rig.load_calibration(out / "calibration.yaml")):
+        assert calib.focal_px == pytest.approx(rectifier.focal_px, rel=1e-6)
+        assert calib.baseline_m == pytest.approx(rectifier.baseline_m, rel=1e-12)
+        assert np.all(calib.D1 == 0) and np.all(calib.R == np.eye(3))
+    with pytest.raises(RigError) as excinfo:
+        rig.write_rectified(short, rectifier, out)
+    assert message(excinfo) == f"{out}: exists and is not empty; choose another output folder"
+    rig.write_rectified(rig.StereoSequence(full.frames[3:4]), rectifier, out, overwrite=True)
+    assert len(rig.read_asl(out)) == 1
+    (out / "notes.txt").write_text("mine")
+    with pytest.raises(RigError, match="holds files this did not write"):
+        rig.write_rectified(short, rectifier, out, overwrite=True)
+
+
+def test_write_rectified_leaves_nothing_on_a_bad_frame(tmp_path, rectifier, raw_pairs):
+    left, right = tmp_path / "l", tmp_path / "r"
+    left.mkdir()
+    right.mkdir()
+    for i, (a, b) in enumerate(raw_pairs):
+        cv2.imwrite(str(left / f"{i}.png"), a)
+        cv2.imwrite(str(right / f"{i}.png"), b if i < 2 else b[:, :640])
+    with pytest.raises(RigError) as excinfo:
+        rig.write_rectified(rig.read_folders(left, right), rectifier, tmp_path / "out")
+    assert message(excinfo).startswith(f"{right / '2.png'}: 640x480 pixels, but the calibration")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["l", "r"]
+    cv2.imwrite(str(right / "2.png"), raw_pairs[2][1])
+    out = rig.write_rectified(rig.read_folders(left, right), rectifier, tmp_path / "out")
+    assert sorted(p.name for p in out.iterdir()) == ["calibration.yaml", "left", "right"]
+    assert len(rig.read_folders(out / "left", out / "right")) == 3
