@@ -129,6 +129,8 @@ def test_a_slightly_wrong_calibration_fails_the_check(calib, raw_pairs):
     tilt = cv2.Rodrigues(np.array([[np.radians(0.3)], [0.0], [0.0]]))[0]
     wrong = rig.Rectifier(dataclasses.replace(calib, R=tilt @ calib.R))
     offset = rig.vertical_offset([wrong.rectify(*raw_pairs[0])])
+    print(f"vertical offset with R tilted by 0.3 degrees: {offset.median_px:.2f} px "
+          f"({offset.matches} matches)")
     assert offset.matches >= 100
     assert offset.median_px > 1.5
 
