@@ -297,8 +297,8 @@ def _pair_by_time(left, right, tolerance_ns: int):
 
 
 def _check_exist(frames) -> None:
-    missing = [p for frame in frames for p in (frame.left, frame.right) if not p.is_file()]
+    missing = [(path, cam) for frame in frames for path, cam in ((frame.left, "cam0"), (frame.right, "cam1"))
+               if not path.is_file()]
     if missing:
         more = f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""
-        raise RigError(f"{missing[0]}: listed in {missing[0].parent.parent.name}/data.csv "
-                       f"but missing{more}")
+        raise RigError(f"{missing[0][0]}: listed in {missing[0][1]}/data.csv but missing{more}")
