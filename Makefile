@@ -1,4 +1,5 @@
-# Thin wrapper over the package's own entry points; the logic lives in Python (golden/, sim/, tb/).
+# Thin wrapper over the package's own entry points; the logic lives in Python (golden/, accuracy/, warner/,
+# cli/, sim/, tb/).
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
@@ -32,7 +33,7 @@ test-all: $(STAMP)
 	$(BIN)/pytest -n $(JOBS)
 
 lint: $(STAMP)
-	$(BIN)/ruff check golden rtl sim tb tests scripts
+	$(BIN)/ruff check golden accuracy warner cli rtl sim tb tests scripts
 
 demo: $(STAMP)
 	$(BIN)/seeing-eye match --demo --mode segment --out build/demo

@@ -12,7 +12,7 @@ import time
 import cv2
 import numpy as np
 
-from .config import Config
+from golden.config import Config
 
 __all__ = ["ANCHORS", "run_anchor"]
 

@@ -23,8 +23,9 @@ import os
 
 import cv2
 import numpy as np
+from skimage import data
 
-from .config import Config
+from golden.config import Config
 
 __all__ = ["InputError", "load_image", "load_truth", "fit_pair", "demo_pair"]
 
@@ -136,8 +137,6 @@ def fit_pair(left: np.ndarray, right: np.ndarray, truth: np.ndarray | None, cfg:
 
 def demo_pair(cfg: Config):
     """The Middlebury 2014 motorcycle pair shipped in scikit-image, at the configured size."""
-    from skimage import data
-
     left, right, truth = data.stereo_motorcycle()
     left = cv2.cvtColor(left, cv2.COLOR_RGB2GRAY)
     right = cv2.cvtColor(right, cv2.COLOR_RGB2GRAY)

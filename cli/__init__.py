@@ -1,42 +1,28 @@
-"""The ``seeing-eye`` command.
+"""The ``seeing-eye`` command: every subcommand's argument parsing, input checks and output staging.
 
-Each subcommand lives in its own module, which provides ``add_parser(subparsers)`` (declaring its
-arguments, with ``set_defaults(func=run)``) and ``run(args) -> int``. A user mistake ends in a
-one-line ``seeing-eye <command>: error: ...`` on stderr and exit status 2, never a traceback.
+Each subcommand module provides ``add_parser(subparsers)`` (declaring its arguments, with
+``set_defaults(func=run)``) and ``run(args) -> int``; the work is in the libraries (:mod:`accuracy`,
+:mod:`warner`, :mod:`sim`). A user mistake (:data:`cli.errors.USER_ERRORS`) ends in a one-line
+``seeing-eye <command>: error: ...`` on stderr and exit status 2, never a traceback.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 
-from golden.io import InputError
+from . import design, match, sim, warn
+from .errors import USER_ERRORS
 
-__all__ = ["COMMANDS", "add_design_command", "main"]
+__all__ = ["COMMANDS", "build_parser", "main"]
 
-#: Subcommand modules, in the order ``seeing-eye --help`` lists them.
-COMMANDS = [
-    "golden.match_cmd",
-    "sim.sim_cmd",
-    "golden.warn_cmd",
-    "sim.verilog_cmd",
-    "sim.ise_cmd",
-    "sim.synth_cmd",
-]
-
-
-def add_design_command(sub, name: str, help: str, run, out: str):
-    """A subcommand that elaborates the design of one matcher mode into an output folder (``verilog``,
-    ``ise``, ``synth``): its parser, with ``--mode`` and ``--out``."""
-    s = sub.add_parser(name, help=help)
-    s.add_argument("--mode", default="paper", help="matcher mode (seeing-eye match --list-modes)")
-    s.add_argument("--out", default=out, help=f"output folder (default {out})")
-    s.set_defaults(func=run)
-    return s
+#: Subcommand modules, in the order ``seeing-eye --help`` lists them (design adds verilog, ise, synth).
+COMMANDS = (match, sim, warn, design)
 
 
 class Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line and exit status 2 (no usage block)."""
+
     def error(self, message):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
@@ -44,8 +30,8 @@ class Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     p = Parser(prog="seeing-eye", description="Spline-GA stereo vision engine for Seeing Eye Glasses.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
-    for name in COMMANDS:
-        importlib.import_module(name).add_parser(sub)
+    for module in COMMANDS:
+        module.add_parser(sub)
     return p
 
 
@@ -53,7 +39,7 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except InputError as exc:
+    except USER_ERRORS as exc:
         print(f"seeing-eye {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -1,31 +1,94 @@
-"""``seeing-eye synth [--mode M] [--out DIR] [--top B] [--blocks all|none|B,...]``: Yosys resource and
-logic-depth estimates for the XC4VFX60, as report.json and report.md."""
+"""The design commands: ``seeing-eye verilog``, ``seeing-eye ise`` and ``seeing-eye synth``.
+
+* ``verilog [--mode M] [--out DIR]``: every block and the top level as Verilog-2001;
+* ``ise [--mode M] [--out DIR]``: the ISE build plan of the board for the XC4VFX60;
+* ``synth [--mode M] [--out DIR] [--top B] [--blocks all|none|B,...]``: Yosys resource and
+  logic-depth estimates for the XC4VFX60, as report.json and report.md.
+
+The toolflow itself is :mod:`sim.flow`; a failed check there (:class:`sim.flow.FlowError`) ends the
+command with status 1.
+"""
 
 from __future__ import annotations
 
 import sys
 
-from golden.io import InputError
-from golden.pipeline import output_folder, parse_mode
+from sim.flow import (
+    BLOCKS,
+    BLOCKS_BY_NAME,
+    ISE_NAME,
+    FlowError,
+    check_fits,
+    synth_report,
+    write_ise_plan,
+    write_sources,
+)
 
-from .cli import add_design_command
-from .flow import BLOCKS, FlowError, check_fits, parse_blocks, stderr_progress, synth_report
+from .common import add_design_command, output_folder, parse_mode, stderr_progress
+from .errors import UserError
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_parser", "parse_blocks", "run_verilog", "run_ise", "run_synth"]
 
 
 def add_parser(sub):
+    add_design_command(sub, "verilog", "write the top level and every block as Verilog-2001 (for XST "
+                       "and other tools), one file each, with a manifest", run_verilog, "build/verilog")
+    add_design_command(sub, "ise", "write the ISE build plan (Verilog, .xst, .prj, .ucf, build script) "
+                       "of the board for the XC4VFX60; pins are named placeholders", run_ise, "build/ise")
     s = add_design_command(sub, "synth", "Yosys synth_xilinx -family xc4v of the board and every block: "
-                           "resources against the XC4VFX60 and logic depth", run, "build/synth")
+                           "resources against the XC4VFX60 and logic depth", run_synth, "build/synth")
     s.add_argument("--top", default="board", help="the design report.json leads with (default board)")
     s.add_argument("--blocks", default="all", help="blocks synthesized besides the top: all (default), "
                    "none, or a comma-separated list")
 
 
-def run(args) -> int:
+def parse_blocks(text: str | None) -> list[str]:
+    """``all`` (or None), ``none``, or a comma-separated list of block names."""
+    if text is None or text == "all":
+        return [b.name for b in BLOCKS]
+    if text == "none":
+        return []
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    unknown = [n for n in names if n not in BLOCKS_BY_NAME]
+    if unknown or not names:
+        raise UserError(f"--blocks {text!r}: unknown block {unknown[0] if unknown else ''!r}; blocks are "
+                        f"{', '.join(BLOCKS_BY_NAME)} (or all, none)")
+    return list(dict.fromkeys(names))
+
+
+def run_verilog(args) -> int:
     cfg = parse_mode(args.mode)
-    if args.top not in {b.name for b in BLOCKS}:
-        raise InputError(f"--top {args.top!r}: choose one of {', '.join(b.name for b in BLOCKS)}")
+    try:
+        with output_folder(args.out) as stage:
+            manifest = write_sources(cfg, stage, progress=stderr_progress("seeing-eye verilog"))
+    except FlowError as exc:
+        print(f"seeing-eye verilog: error: {exc}", file=sys.stderr)
+        return 1
+    print(f"seeing-eye verilog: mode {cfg.mode}, {len(manifest['files'])} files, top module "
+          f"{manifest['top']}, board {manifest['board']}; wrote {args.out}/manifest.json")
+    return 0
+
+
+def run_ise(args) -> int:
+    cfg = parse_mode(args.mode)
+    try:
+        with output_folder(args.out) as stage:
+            plan = write_ise_plan(cfg, stage)
+    except FlowError as exc:
+        print(f"seeing-eye ise: error: {exc}", file=sys.stderr)
+        return 1
+    print(f"seeing-eye ise: mode {cfg.mode}, part {plan['part']}, {plan['pins']} of {plan['package_io']} "
+          f"user I/Os (placeholders TBD_..., see pins.csv), clock {plan['clock_mhz']:g} MHz")
+    print(f"  wrote {args.out}/: {', '.join(plan['files'])}")
+    print(f"  with ISE on PATH: cd {args.out} && sh build_{ISE_NAME}.sh "
+          "(after replacing the placeholder pins)")
+    return 0
+
+
+def run_synth(args) -> int:
+    cfg = parse_mode(args.mode)
+    if args.top not in BLOCKS_BY_NAME:
+        raise UserError(f"--top {args.top!r}: choose one of {', '.join(b.name for b in BLOCKS)}")
     blocks = parse_blocks(args.blocks)
     progress = stderr_progress("seeing-eye synth")
     progress(f"mode {cfg.mode}: {1 + len([b for b in blocks if b != args.top])} designs, the board and "

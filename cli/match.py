@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import json
 
-from .config import MODES
-from .io import InputError
+from accuracy.match import match_pair
+from golden.config import MODES
 
-__all__ = ["add_parser", "run"]
+from .common import check_seed, load_inputs, output_folder, parse_lines, parse_mode, progress_bar
+from .errors import UserError
+
+__all__ = ["add_parser", "run", "run_match"]
 
 
 def add_parser(sub):
@@ -26,14 +29,26 @@ def add_parser(sub):
     m.set_defaults(func=run)
 
 
-def run(args) -> int:
-    from .pipeline import run_match
+def run_match(left=None, right=None, gt=None, mode="paper", seed=0, lines=None, out="build/match",
+              compare=False, quiet=False) -> dict:
+    """Check the input, then run the golden model (and with ``compare`` the OpenCV anchors) into the
+    output folder ``out``, which is left untouched when anything is refused."""
+    cfg = parse_mode(mode)
+    seed = check_seed(seed)
+    sel = parse_lines(lines, cfg.height)
+    l_img, r_img, truth, info = load_inputs(left, right, gt, cfg)
+    with output_folder(out) as stage:
+        return match_pair(l_img, r_img, truth, cfg, seed, sel, stage, lines or f"0:{cfg.height}:1", info,
+                          compare=compare,
+                          progress=None if quiet else progress_bar(len(sel), f"golden {cfg.mode}"))
 
+
+def run(args) -> int:
     if args.list_modes:
         print("\n".join(MODES))
         return 0
     if args.demo and (args.left or args.right):
-        raise InputError("--demo takes no LEFT/RIGHT images")
+        raise UserError("--demo takes no LEFT/RIGHT images")
     rep = run_match(args.left, args.right, args.gt, args.mode, args.seed, args.lines, args.out,
                     compare=args.compare)
     summary = {k: rep[k] for k in ("mode", "seed", "time_s")}

@@ -1,25 +1,20 @@
-"""``seeing-eye sim``: a stereo pair through the RTL top level, every scan line checked against the
-golden model, frames per second from the simulated cycle count."""
+"""``seeing-eye sim``: the options and their checks; the co-simulation of the pair is
+:func:`sim.simulate.simulate_pair`."""
 
 from __future__ import annotations
 
-import json
 import os
-import shutil
 import sys
-import time
 
-import numpy as np
+from sim.hdl import SIMULATORS, SimulatorMissing, check_simulator, tool_env
+from sim.simulate import simulate_pair
 
-from golden.images import colorize, grey_panel, strip, write_png
-from golden.io import InputError
-from golden.metrics import metrics
-from golden.pipeline import load_inputs, output_folder, parse_lines, parse_mode, progress_bar
+from .common import check_seed, load_inputs, output_folder, parse_lines, parse_mode, progress_bar
+from .errors import UserError
 
-from .hdl import SIMULATORS, SimulatorMissing, tool_env
+__all__ = ["add_parser", "run", "simulate", "KINDS"]
 
-__all__ = ["add_parser", "run", "simulate"]
-
+#: The simulators ``--simulator`` takes (native: Verilator's own main, no cocotb).
 KINDS = SIMULATORS + ("native",)
 
 
@@ -43,93 +38,39 @@ def add_parser(sub):
     s.set_defaults(func=run)
 
 
-def _check_simulator(name: str) -> None:
+def check_simulator_option(name: str) -> None:
+    """UserError unless ``--simulator name`` is known and installed."""
     if name not in KINDS:
-        raise InputError(f"--simulator {name!r}: choose one of {', '.join(KINDS)}")
-    exe = "iverilog" if name == "icarus" else "verilator"
-    if shutil.which(exe, path=tool_env()["PATH"]) is None:
-        raise InputError(f"--simulator {name}: {exe} is not installed (run make install)")
+        raise UserError(f"--simulator {name!r}: choose one of {', '.join(KINDS)}")
+    try:
+        check_simulator(name, tool_env(), KINDS)
+    except SimulatorMissing as exc:
+        raise UserError(f"--{exc}") from None
 
 
 def simulate(left=None, right=None, gt=None, mode="paper", seed=0, lines=None, out="build/sim",
              simulator="verilator", clock_mhz=100.0, waves=False, vs_native=False, quiet=False) -> dict:
-    from golden.frame import match_frame
-
-    from . import cosim
-
-    _check_simulator(simulator)
+    """Check the input, then co-simulate into the output folder ``out`` (untouched when anything is
+    refused); the model is built next to it, in ``.OUT-SIMULATOR``."""
+    check_simulator_option(simulator)
     cfg = parse_mode(mode)
-    if not 0 <= int(seed) < 2**32:
-        raise InputError(f"--seed {seed}: must be 0 .. 2**32 - 1")
+    seed = check_seed(seed)
     if not clock_mhz > 0:
-        raise InputError(f"--clock-mhz {clock_mhz}: must be positive")
+        raise UserError(f"--clock-mhz {clock_mhz}: must be positive")
     sel = parse_lines(lines, cfg.height)
     l_img, r_img, truth, info = load_inputs(left, right, gt, cfg)
+    work = os.path.join(os.path.dirname(os.path.abspath(out)), f".{os.path.basename(out)}-{simulator}")
+
+    def progress(what, name):
+        return None if quiet else progress_bar(len(sel), f"{what} {name}")
+
     with output_folder(out) as stage:
-        t0 = time.perf_counter()
-        golden = match_frame(l_img, r_img, cfg, int(seed), np.array(sel),
-                             progress=None if quiet else progress_bar(len(sel), f"golden {cfg.mode}"))
-        golden_s = time.perf_counter() - t0
-        work = os.path.join(os.path.dirname(os.path.abspath(out)), f".{os.path.basename(out)}-{simulator}")
-        bar = None if quiet else progress_bar(len(sel), f"rtl {simulator}")
-        if not quiet:
-            print(f"building the {simulator} model (a minute or two) ...", file=sys.stderr, flush=True)
         try:
-            rec = cosim.run(cfg, l_img, r_img, sel, int(seed), simulator, work, progress=bar, waves=waves)
+            return simulate_pair(l_img, r_img, truth, info, cfg, sel, seed, stage, work,
+                                 lines or f"0:{cfg.height}:1", simulator, clock_mhz, waves, vs_native,
+                                 progress=progress)
         except SimulatorMissing as exc:
-            raise InputError(str(exc)) from None
-        if bar:
-            bar(len(sel), len(sel))
-        _, bad = cosim.check(rec, l_img, r_img, cfg, sel, int(seed), golden=golden)
-        rtl = np.full((cfg.height, cfg.width), np.nan, np.float32)
-        done = [y for y in sel if y in rec.stats]
-        rtl[done] = rec.disparity[done] / cfg.spacing
-        per_line = np.array([rec.stats[y][0] for y in done]) if done else np.zeros(1)
-        full = len(sel) == cfg.height
-        clock = clock_mhz * 1e6
-        report = {
-            "simulator": simulator, "mode": cfg.mode, "seed": int(seed),
-            "width": cfg.width, "height": cfg.height,
-            "lines": {"selection": lines or f"0:{cfg.height}:1", "count": len(sel)},
-            "lines_checked": len(sel), "lines_mismatched": len(bad),
-            "mismatches": [{"line": y, "first_pixel": x, "rtl": a, "golden": b}
-                           for y, x, a, b in bad[:20]],
-            "cycles_total": rec.frame_cycles,
-            "cycles_per_line": {"min": int(per_line.min()), "median": float(np.median(per_line)),
-                                "max": int(per_line.max()), "mean": float(per_line.mean())},
-            "generations_per_line": float(np.mean([rec.stats[y][1] for y in done])) if done else 0.0,
-            "clock_hz": clock,
-            "fps": clock / rec.frame_cycles if full and rec.frame_cycles else None,
-            "fps_estimate": clock / (per_line.mean() * cfg.height),
-            "fps_note": ("measured: clock / cycles of the whole frame, pixel input, GA and output "
-                         "overlapped" if full else "a subset of lines: fps_estimate = clock / (mean "
-                         "engine cycles per line x height); run all lines for the measured rate"),
-            "wall_s": round(rec.wall_s, 2), "build_s": round(rec.build_s, 2),
-            "golden_s": round(golden_s, 2),
-            "camera": "one pixel per clock on both cameras whenever a line-memory pair is free",
-            "build_folder": work,
-            **info,
-        }
-        if vs_native and simulator != "native":
-            nat = cosim.run(cfg, l_img, r_img, sel, int(seed), "native", work + "-native")
-            report["native_wall_s"] = round(nat.wall_s, 2)
-            report["speed_ratio_vs_native"] = round(rec.wall_s / max(nat.wall_s, 1e-9), 2)
-        if truth is not None:
-            rows = np.array(done)
-            if len(rows):
-                report["metrics"] = metrics(rtl[rows], truth[rows])
-        write_png(os.path.join(stage, "disparity.png"), colorize(rtl, cfg.disp_max))
-        panels = [grey_panel(l_img), colorize(rtl, cfg.disp_max), colorize(golden.disparity, cfg.disp_max)]
-        titles = ["left", f"RTL ({simulator})", "golden model"]
-        if truth is not None:
-            panels.append(colorize(truth, cfg.disp_max))
-            titles.append("ground truth")
-        write_png(os.path.join(stage, "compare.png"), strip(panels, titles, columns=2))
-        np.save(os.path.join(stage, "disparity.npy"), rtl)
-        with open(os.path.join(stage, "report.json"), "w") as f:
-            json.dump(report, f, indent=2)
-            f.write("\n")
-    return report
+            raise UserError(str(exc)) from None
 
 
 def run(args) -> int:

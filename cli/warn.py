@@ -4,7 +4,7 @@ Three ways in:
 
 * ``--left DIR_OR_VIDEO --right DIR_OR_VIDEO``: a recorded sequence (a folder of frames read in
   name order, or a video file OpenCV can read);
-* ``--scene NAME``: render one of the generated scenes (:mod:`golden.scenes`) into ``OUT/frames``
+* ``--scene NAME``: render one of the generated scenes (:mod:`warner.scenes`) into ``OUT/frames``
   first, then run on those files, and score the warnings against the scene's ground truth;
 * ``--evaluate``: every scene at 10 and 30 fps with each matcher; writes and prints the table.
 
@@ -18,6 +18,7 @@ same warnings as stereo taps). Nothing is left in ``OUT`` when the input is refu
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import json
 import math
 import os
@@ -26,9 +27,25 @@ import sys
 import cv2
 import numpy as np
 
-from .io import InputError
+from accuracy.io import load_image, to_grey
+from accuracy.pictures import colorize
+from golden.config import Config
+from warner.camera import Camera, CameraError
+from warner.evaluate import MATCHERS, Sequence, detail_table, evaluate, match_rows, score, summary_table, tag
+from warner.obstacles import DetectorParams
+from warner.scenes import SCENES, make_scene, write_sequence
+from warner.warning import Policy, WarningChain, render_wav
+
+from .common import output_folder, progress_bar
+from .errors import UserError
 
 __all__ = ["add_parser", "run", "read_sequence", "annotate"]
+
+#: The golden matcher's control-point spacing in pixels: a frame's width must be a multiple of it
+#: (a rendered scene's) or is cropped to one (a recorded sequence's).
+SPACING = Config().spacing
+#: The narrowest frame the golden matcher takes: two control points.
+MIN_WIDTH = 2 * SPACING
 
 IMAGE_EXT = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".ppm", ".pgm", ".pnm", ".webp")
 MATCHER_CHOICES = ("paper", "segment", "bm", "sgbm")
@@ -75,29 +92,27 @@ class _Frames:
     def __init__(self, path: str, what: str):
         self.path, self.what = path, what
         if not os.path.exists(path):
-            raise InputError(f"{what} {path}: no such file or folder")
+            raise UserError(f"{what} {path}: no such file or folder")
         self.files = None
         self.fps = None
         if os.path.isdir(path):
             names = sorted(n for n in os.listdir(path) if n.lower().endswith(IMAGE_EXT))
             if not names:
-                raise InputError(f"{what} {path}: no image files ({', '.join(IMAGE_EXT)})")
+                raise UserError(f"{what} {path}: no image files ({', '.join(IMAGE_EXT)})")
             self.files = [os.path.join(path, n) for n in names]
             self.count = len(self.files)
         else:
             if not os.access(path, os.R_OK):
-                raise InputError(f"{what} {path}: not readable (permission denied)")
+                raise UserError(f"{what} {path}: not readable (permission denied)")
             cap = cv2.VideoCapture(path)
             if not cap.isOpened():
-                raise InputError(f"{what} {path}: neither a folder nor a video OpenCV can read")
+                raise UserError(f"{what} {path}: neither a folder nor a video OpenCV can read")
             fps = cap.get(cv2.CAP_PROP_FPS)
             self.fps = float(fps) if fps and math.isfinite(fps) and fps > 0 else None
             self.count = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0) or None
             cap.release()
 
     def __iter__(self):
-        from .io import load_image, to_grey
-
         if self.files is not None:
             for f in self.files:
                 yield load_image(f, f"{self.what} frame")
@@ -112,14 +127,14 @@ class _Frames:
             k += 1
         cap.release()
         if k == 0:
-            raise InputError(f"{self.what} {self.path}: no frame could be decoded")
+            raise UserError(f"{self.what} {self.path}: no frame could be decoded")
 
 
 def read_sequence(left: str, right: str, max_frames: int | None = None):
     """Pairs of grey frames of one size, checked as they are read; (frames left, frames right, iterator)."""
     fl, fr = _Frames(left, "left"), _Frames(right, "right")
     if fl.count is not None and fr.count is not None and fl.count != fr.count:
-        raise InputError(f"left has {fl.count} frames but right has {fr.count}: a stereo sequence "
+        raise UserError(f"left has {fl.count} frames but right has {fr.count}: a stereo sequence "
                          "needs one right frame per left frame")
 
     def pairs():
@@ -132,15 +147,15 @@ def read_sequence(left: str, right: str, max_frames: int | None = None):
             if a is None and b is None:
                 break
             if a is None or b is None:
-                raise InputError(f"left and right end at different frames ({k} frames in "
+                raise UserError(f"left and right end at different frames ({k} frames in "
                                  f"{'left' if a is None else 'right'})")
             if a.shape != b.shape:
-                raise InputError(f"frame {k}: left is {a.shape[1]}x{a.shape[0]} but right is "
+                raise UserError(f"frame {k}: left is {a.shape[1]}x{a.shape[0]} but right is "
                                  f"{b.shape[1]}x{b.shape[0]}")
             if shape is None:
                 shape = a.shape
             elif a.shape != shape:
-                raise InputError(f"frame {k} is {a.shape[1]}x{a.shape[0]}, the first was "
+                raise UserError(f"frame {k} is {a.shape[1]}x{a.shape[0]}, the first was "
                                  f"{shape[1]}x{shape[0]}")
             yield k, a, b
             k += 1
@@ -149,8 +164,6 @@ def read_sequence(left: str, right: str, max_frames: int | None = None):
 
 
 def _camera(args, width: int, height: int):
-    from .camera import Camera, CameraError
-
     base = Camera().scaled(width, height)
     fields = {}
     for opt, name in (("focal_px", "focal_px"), ("baseline_m", "baseline_m"), ("camera_height_m", "height_m"),
@@ -161,22 +174,22 @@ def _camera(args, width: int, height: int):
     try:
         return dataclasses.replace(base, **fields)
     except CameraError as exc:
-        raise InputError(f"camera: {exc}") from None
+        raise UserError(f"camera: {exc}") from None
 
 
 def _check_args(args):
     if args.fps is not None and not (math.isfinite(args.fps) and args.fps > 0):
-        raise InputError(f"--fps {args.fps}: must be a positive number")
+        raise UserError(f"--fps {args.fps}: must be a positive number")
     if not 1 <= args.line_step <= 64:
-        raise InputError(f"--line-step {args.line_step}: must be 1 .. 64")
+        raise UserError(f"--line-step {args.line_step}: must be 1 .. 64")
     if args.max_frames is not None and args.max_frames < 1:
-        raise InputError(f"--max-frames {args.max_frames}: must be at least 1")
+        raise UserError(f"--max-frames {args.max_frames}: must be at least 1")
     # impossible camera parameters are refused before anything is read
     for opt, label in (("focal_px", "--focal-px"), ("baseline_m", "--baseline-m"),
                        ("camera_height_m", "--camera-height-m")):
         v = getattr(args, opt)
         if v is not None and not (math.isfinite(v) and v > 0):
-            raise InputError(f"{label} {v}: must be a positive number")
+            raise UserError(f"{label} {v}: must be a positive number")
 
 
 # ---- pictures ----------------------------------------------------------------------------------
@@ -192,8 +205,6 @@ def _expand(rows_img: np.ndarray, rows: np.ndarray, height: int) -> np.ndarray:
 def annotate(left_rows, disp_rows, rows, out, cam, vmax: float = 40.0) -> np.ndarray:
     """One annotated frame (BGR): left image | disparity, obstacle boxes with distance and time to
     impact, and the two channels as bars underneath."""
-    from .images import colorize
-
     h, w = cam.height, cam.width
     left = cv2.cvtColor(_expand(np.asarray(left_rows, np.uint8), rows, h), cv2.COLOR_GRAY2BGR)
     disp = colorize(_expand(disp_rows, rows, h), vmax)
@@ -277,25 +288,14 @@ def _strip(images: list, picks: int = 4) -> np.ndarray | None:
 
 
 # ---- the run -----------------------------------------------------------------------------------
-def _progress(total, desc):
-    from tqdm import tqdm
-
-    return tqdm(total=total, desc=desc, unit="frame", file=sys.stderr, leave=False,
-                disable=os.environ.get("SEEING_EYE_PROGRESS", "1") == "0")
-
-
 def process(pairs, total, cam, fps, matcher, line_step, detector, stage, tagger=None, crop=0) -> dict:
     """Run the chain on (k, left, right) pairs; write warnings.json, the video, the strip, the WAV."""
-    from .obstacles import DetectorParams
-    from .warn_eval import match_rows
-    from .warning import Policy, WarningChain, render_wav
-
     policy = Policy()
     chain = WarningChain(cam, fps, DetectorParams(rule=detector), policy=policy)
     rows = np.arange(0, cam.height, line_step)
     video = _Video(stage, fps)
     frames, warns, times, keep, outs = [], [], [], [], []
-    bar = _progress(total, f"warn {matcher}")
+    bar = progress_bar(total, f"warn {matcher}", unit="frame")
     n = 0
     for k, left, right in pairs:
         if crop:
@@ -317,7 +317,7 @@ def process(pairs, total, cam, fps, matcher, line_step, detector, stage, tagger=
         bar.update()
     bar.close()
     if n == 0:
-        raise InputError("the sequence has no frames")
+        raise UserError("the sequence has no frames")
     name = video.close()
     duration = n / fps
     wav = render_wav(os.path.join(stage, "warnings.wav"), warns, times, duration, policy=policy)
@@ -328,26 +328,24 @@ def process(pairs, total, cam, fps, matcher, line_step, detector, stage, tagger=
 
 
 def run(args) -> int:
-    from .pipeline import output_folder
-
     _check_args(args)
     given = [bool(args.left or args.right), bool(args.scene), bool(args.evaluate)]
     if sum(given) != 1:
-        raise InputError("give --left and --right, or --scene NAME, or --evaluate")
+        raise UserError("give --left and --right, or --scene NAME, or --evaluate")
     if args.evaluate:
         return _run_evaluate(args)
     matcher = args.matcher = args.matcher or "segment"
     if matcher not in MATCHER_CHOICES:
-        raise InputError(f"--matcher {matcher!r}: choose one of {', '.join(MATCHER_CHOICES)}")
+        raise UserError(f"--matcher {matcher!r}: choose one of {', '.join(MATCHER_CHOICES)}")
     if args.scene:
         return _run_scene(args)
     if not (args.left and args.right):
-        raise InputError("give both --left and --right")
+        raise UserError("give both --left and --right")
     fl, fr, pairs = read_sequence(args.left, args.right, args.max_frames)
     fps = args.fps or fl.fps or fr.fps or 10.0
     first = next(pairs, None)
     if first is None:
-        raise InputError("the sequence has no frames")
+        raise UserError("the sequence has no frames")
     with output_folder(args.out) as stage:
         summary = _run_pairs(args, first, pairs, fl.count, fps, matcher, stage,
                              {"left": args.left, "right": args.right})
@@ -357,18 +355,16 @@ def run(args) -> int:
 
 
 def _run_pairs(args, first, pairs, count, fps, matcher, stage, source, tagger=None, extra=None) -> dict:
-    import itertools
-
     h, w = first[1].shape
     crop = 0
-    if matcher in ("paper", "segment") and w % 20:
-        crop = w % 20  # the matcher needs a multiple of the control-point spacing (20 px)
-    if matcher in ("paper", "segment") and w - crop < 40:
-        raise InputError(f"frames are {w} pixels wide: the golden matcher needs at least 40 (two control "
-                         "points 20 pixels apart)")
+    if matcher in ("paper", "segment") and w % SPACING:
+        crop = w % SPACING  # the matcher needs a multiple of the control-point spacing
+    if matcher in ("paper", "segment") and w - crop < MIN_WIDTH:
+        raise UserError(f"frames are {w} pixels wide: the golden matcher needs at least {MIN_WIDTH} (two "
+                        f"control points {SPACING} pixels apart)")
     cam = _camera(args, w - crop, h)
     if args.horizon_row is None and cam.horizon_row >= cam.height:
-        raise InputError("camera: the horizon row lies below the image")
+        raise UserError("camera: the horizon row lies below the image")
     total = min(x for x in (count, args.max_frames) if x) if (count or args.max_frames) else None
     res = process(itertools.chain([first], pairs), total, cam, fps, matcher, args.line_step, args.detector,
                   stage, tagger, crop)
@@ -393,21 +389,18 @@ def _parse_size(text):
     try:
         w, h = (int(v) for v in text.lower().split("x"))
     except (ValueError, AttributeError):
-        raise InputError(f"--size {text!r}: expected WxH, e.g. 320x240") from None
-    if w < 40 or h < 30 or w % 20:
-        raise InputError(f"--size {text}: width must be a multiple of 20 (at least 40), height at least 30")
+        raise UserError(f"--size {text!r}: expected WxH, e.g. 320x240") from None
+    if w < MIN_WIDTH or h < 30 or w % SPACING:
+        raise UserError(f"--size {text}: width must be a multiple of {SPACING} (at least {MIN_WIDTH}), "
+                        "height at least 30")
     return w, h
 
 
 def _run_scene(args) -> int:
-    from .pipeline import output_folder
-    from .scenes import SCENES, make_scene, write_sequence
-    from .warn_eval import Sequence, score
-
     if args.scene not in SCENES:
-        raise InputError(f"--scene {args.scene!r}: choose one of {', '.join(SCENES)}")
+        raise UserError(f"--scene {args.scene!r}: choose one of {', '.join(SCENES)}")
     if args.left or args.right:
-        raise InputError("--scene renders its own frames: no --left/--right")
+        raise UserError("--scene renders its own frames: no --left/--right")
     w, h = _parse_size(args.size) if args.size else (640, 480)
     cam = _camera(args, w, h)
     fps = args.fps or 10.0
@@ -416,7 +409,7 @@ def _run_scene(args) -> int:
         scene = dataclasses.replace(scene, duration_s=min(scene.duration_s, (args.max_frames - 1) / fps))
     with output_folder(args.out) as stage:
         fdir = os.path.join(stage, "frames")
-        bar = _progress(scene.n_frames, f"render {args.scene}")
+        bar = progress_bar(scene.n_frames, f"render {args.scene}", unit="frame")
         meta = write_sequence(scene, fdir, progress=lambda done, total: bar.update(1))
         bar.close()
         rows = np.arange(0, cam.height, args.line_step)
@@ -428,9 +421,7 @@ def _run_scene(args) -> int:
                        [fr["hazards"] for fr in meta["frames"]])
 
         def tagger(k, fd):
-            from .warn_eval import _tag
-
-            _tag(seq, k, fd)
+            tag(seq, k, fd)
 
         fl, fr, pairs = read_sequence(os.path.join(fdir, "left"), os.path.join(fdir, "right"))
         first = next(pairs)
@@ -450,24 +441,20 @@ def _run_scene(args) -> int:
 
 
 def _run_evaluate(args) -> int:
-    from .pipeline import output_folder
-    from .scenes import SCENES
-    from .warn_eval import MATCHERS, detail_table, evaluate, summary_table
-
     matchers = tuple(m.strip() for m in (args.matcher or "paper,segment").split(",") if m.strip())
     bad = [m for m in matchers if m not in MATCHERS]
     if bad:
-        raise InputError(f"--matcher {bad[0]!r}: choose from {', '.join(MATCHERS)}")
+        raise UserError(f"--matcher {bad[0]!r}: choose from {', '.join(MATCHERS)}")
     scenes = tuple(s.strip() for s in (args.eval_scenes or ",".join(SCENES)).split(",") if s.strip())
     bad = [s for s in scenes if s not in SCENES]
     if bad:
-        raise InputError(f"--eval-scenes: unknown scene {bad[0]!r}; scenes are {', '.join(SCENES)}")
+        raise UserError(f"--eval-scenes: unknown scene {bad[0]!r}; scenes are {', '.join(SCENES)}")
     try:
         fps_list = tuple(float(f) for f in args.eval_fps.split(","))
     except ValueError:
-        raise InputError(f"--eval-fps {args.eval_fps!r}: comma-separated numbers") from None
+        raise UserError(f"--eval-fps {args.eval_fps!r}: comma-separated numbers") from None
     if not all(f > 0 for f in fps_list):
-        raise InputError(f"--eval-fps {args.eval_fps!r}: frame rates must be positive")
+        raise UserError(f"--eval-fps {args.eval_fps!r}: frame rates must be positive")
     cam = None
     if any(getattr(args, o) is not None for o in ("focal_px", "baseline_m", "camera_height_m",
                                                   "horizon_row")):
@@ -476,7 +463,7 @@ def _run_evaluate(args) -> int:
         rows = evaluate(matchers=matchers, rules=("robust", "paper", "percentile"), scenes=scenes,
                         fps_list=fps_list, seed=args.seed, line_step=args.line_step,
                         cache=args.cache or None, camera=cam, max_frames=args.max_frames,
-                        log=lambda s: print(s, file=sys.stderr))
+                        log=lambda s: print(s, file=sys.stderr), progress=progress_bar)
         table = summary_table(rows)
         with open(os.path.join(stage, "evaluation.md"), "w") as f:
             f.write(table + "\n" + detail_table(rows))

@@ -26,6 +26,8 @@ Conditions are computed by the datapath (``rtl/line_engine.py``):
 
 from __future__ import annotations
 
+from .rng import RND100, RND256
+
 __all__ = ["STATES", "CONDITIONS", "TRANSITIONS", "next_state", "exit_conditions", "expected_path"]
 
 STATES = (
@@ -117,8 +119,6 @@ def expected_path(result, k: int, cfg, collapse: bool = True) -> list:
     per visit, so consecutive good citizens make one SELECT) unless ``collapse`` is false, when
     SELECT appears once per visited citizen.
     """
-    from .rng import RND100, RND256
-
     path = []
     if cfg.algorithm == "paper":
         trace = iter(result.trace[k]) if result.trace is not None else None

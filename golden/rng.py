@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["RND256", "RND100", "RND32", "RND10", "KIND_NAMES", "line_seed", "byte_stream",
+__all__ = ["xorshift_words", "RND256", "RND100", "RND32", "RND10", "KIND_NAMES", "line_seed", "byte_stream",
            "scale_table", "tables", "transform", "Streams", "Registers"]
 
 RND256, RND100, RND32, RND10 = 0, 1, 2, 3
@@ -52,7 +52,7 @@ def line_seed(frame_seed: int, line: int) -> int:
     return h or 0x6D2B79F5
 
 
-def _xorshift_words(state: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+def xorshift_words(state: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     """n xorshift32 outputs for each state in ``state`` (uint32 array); returns (words, new state)."""
     x = state.astype(np.uint32).copy()
     out = np.empty(state.shape + (n,), dtype=np.uint32)
@@ -66,7 +66,7 @@ def _xorshift_words(state: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
 
 def byte_stream(frame_seed: int, line: int, nbytes: int) -> np.ndarray:
     """The first ``nbytes`` random bytes the host writes for one line."""
-    words, _ = _xorshift_words(np.array([line_seed(frame_seed, line)], dtype=np.uint32), -(-nbytes // 4))
+    words, _ = xorshift_words(np.array([line_seed(frame_seed, line)], dtype=np.uint32), -(-nbytes // 4))
     return words.astype("<u4").view(np.uint8).reshape(-1)[:nbytes].copy()
 
 
@@ -105,7 +105,7 @@ class Streams:
 
     def ensure(self, nbytes: int) -> None:
         while self.buf.shape[1] < nbytes:
-            words, self._state = _xorshift_words(self._state, _CHUNK_WORDS)
+            words, self._state = xorshift_words(self._state, _CHUNK_WORDS)
             chunk = words.astype("<u4").view(np.uint8).reshape(len(self.lines), -1)
             self.buf = np.concatenate([self.buf, chunk], axis=1)
 

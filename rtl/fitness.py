@@ -75,7 +75,7 @@ def min_depth(cfg: Config, lanes: int) -> int:
     return sum(_stages(cfg, lanes).values())
 
 
-def _lane_tables(cfg: Config, lanes: int):
+def lane_tables(cfg: Config, lanes: int):
     """Contents of the lane table ROM, indexed by ``(phase, D mod 2**dbits)``.
 
     Entry ``t[k]`` = k + q_r(D) with r = phase x lanes + k, so that ``Y = (x0 + d_i) + t[k]`` for
@@ -298,7 +298,7 @@ class Fitness(wiring.Component):
             ctrl0.seg.eq(cur_seg), ctrl0.block.eq(cur_block), ctrl0.tag.eq(cur_tag), ctrl0.thr.eq(cur_thr),
         ]
 
-        dbits, t_table, pen_table = _lane_tables(cfg, lanes)
+        dbits, t_table, pen_table = lane_tables(cfg, lanes)
         big_r = cfg.disp_levels - 1
         t_bits = _signed_bits(-big_r, lanes - 1 + big_r)
         pen_bits = max(1, int(pen_table.max()).bit_length())

@@ -11,9 +11,9 @@ import argparse
 import statistics
 import time
 
+from accuracy.io import demo_pair
 from golden import MODES, preset
 from golden.frame import match_frame
-from golden.io import demo_pair
 
 
 def main(argv=None):

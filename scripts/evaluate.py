@@ -22,13 +22,13 @@ from pathlib import Path
 
 import numpy as np
 
+from accuracy.anchors import ANCHORS, run_anchor
+from accuracy.io import demo_pair, fit_pair, load_image, load_truth
+from accuracy.metrics import metrics
+from accuracy.pictures import colorize, grey_panel, strip, write_png
 from golden import preset
-from golden.anchors import ANCHORS, run_anchor
 from golden.dp import cost_volume, solve, solve_volume
 from golden.frame import match_frame, matcher_lines
-from golden.images import colorize, grey_panel, strip, write_png
-from golden.io import demo_pair, fit_pair, load_image, load_truth
-from golden.metrics import metrics
 from golden.smoother import smooth
 from golden.spline import disparity_float
 

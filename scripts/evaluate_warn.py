@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Reproduce the numbers and pictures of docs/warning.md.
 
-1. The evaluation (``golden.warn_eval.evaluate``): every generated scene at 10 and 30 fps, the golden
+1. The evaluation (``warner.evaluate.evaluate``): every generated scene at 10 and 30 fps, the golden
    matcher in paper and segment mode plus two references (OpenCV StereoBM, and the exact disparity
    of the renderer, which measures the detector alone), each with the three detector rules. Writes
    ``<build>/evaluation.md`` and ``evaluation.json`` and prints the summary table. Rendered frames
@@ -26,8 +26,9 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import cv2  # noqa: E402
 
-from golden.warn_eval import detail_table, evaluate, summary_table  # noqa: E402
-from sim.cli import main as cli  # noqa: E402
+from cli import main as seeing_eye  # noqa: E402
+from cli.common import progress_bar  # noqa: E402
+from warner.evaluate import detail_table, evaluate, summary_table  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -44,7 +45,8 @@ def main(argv=None) -> int:
     if not args.skip_eval:
         t0 = time.time()
         rows = evaluate(matchers=tuple(args.matchers.split(",")), rules=("robust", "paper", "percentile"),
-                        seed=args.seed, cache=args.cache, log=lambda s: print(s, file=sys.stderr))
+                        seed=args.seed, cache=args.cache, log=lambda s: print(s, file=sys.stderr),
+                        progress=progress_bar)
         with open(os.path.join(args.build, "evaluation.md"), "w") as f:
             f.write(summary_table(rows) + "\n" + detail_table(rows))
         with open(os.path.join(args.build, "evaluation.json"), "w") as f:
@@ -53,7 +55,7 @@ def main(argv=None) -> int:
         print(f"evaluation: {time.time() - t0:.0f} s; wrote {args.build}/evaluation.md, evaluation.json")
     if not args.skip_demo:
         demo = os.path.join(args.build, "demo-bin")
-        code = cli(["warn", "--scene", "bin", "--seed", "3", "--matcher", "segment", "--out", demo])
+        code = seeing_eye(["warn", "--scene", "bin", "--seed", "3", "--matcher", "segment", "--out", demo])
         if code:
             return code
         os.makedirs(os.path.join(args.docs, "images"), exist_ok=True)

@@ -30,6 +30,7 @@ from amaranth.lib import data, wiring
 from amaranth.lib.wiring import In, Out
 
 from golden.config import Config
+from rtl.fitness import Fitness, lane_tables
 from sim.hdl import verilog
 from sim.synth import synthesize
 
@@ -84,9 +85,7 @@ class TableLogic(wiring.Component):
     of the block-RAM ROM): t[k] and the block penalty from (phase, D)."""
 
     def __init__(self, cfg: Config, lanes: int):
-        from rtl.fitness import _lane_tables
-
-        self._dbits, self._t, self._pen = _lane_tables(cfg, lanes)
+        self._dbits, self._t, self._pen = lane_tables(cfg, lanes)
         self._cfg, self._lanes = cfg, lanes
         tw = max(int(abs(self._t).max()).bit_length() + 1, 2)
         self._tw = tw
@@ -112,8 +111,6 @@ class TableLogic(wiring.Component):
 
 
 def main(argv=None) -> int:
-    from rtl.fitness import Fitness
-
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--lanes", type=int, nargs="*", default=[20])
     ap.add_argument("--window", action="store_true")

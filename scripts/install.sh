@@ -34,5 +34,5 @@ fi
 
 [ -x "$venv/bin/python" ] || "$python" -m venv "$venv"
 "$venv/bin/python" -m pip install -q --upgrade pip
-"$venv/bin/python" -m pip install -q -e . ruff
+"$venv/bin/python" -m pip install -q -e ".[test]" ruff
 echo "install: done ($("$venv/bin/python" -c 'import amaranth, cocotb; print("amaranth", amaranth.__version__, "cocotb", cocotb.__version__)'))"

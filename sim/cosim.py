@@ -20,8 +20,10 @@ import numpy as np
 
 from golden.config import Config
 from golden.frame import match_frame
+from rtl.top import Top, output_layout
 
 from .hdl import LINT_WAIVERS, ROOT, SimulatorMissing, run_cocotb, tool_env, write_verilog
+from .host_model import HostRandom
 
 __all__ = ["CosimRecord", "prepare", "run", "parse", "check"]
 
@@ -39,8 +41,6 @@ class CosimRecord:
 
 
 def parameters(cfg: Config) -> dict:
-    from rtl.top import output_layout
-
     lay = output_layout(cfg)
     return {"WIDTH": cfg.width, "HEIGHT": cfg.height, "DISP_BITS": cfg.disparity_bits * cfg.lanes,
             "PAYLOAD_BITS": lay.size, "GEN_BITS": max(1, cfg.generations.bit_length()),
@@ -49,9 +49,6 @@ def parameters(cfg: Config) -> dict:
 
 def prepare(cfg: Config, left: np.ndarray, right: np.ndarray, workdir: Path) -> list:
     """Hex images and the Verilog sources in ``workdir``; returns the source list."""
-    from rtl.top import Top
-    from sim.host_model import HostRandom
-
     workdir.mkdir(parents=True, exist_ok=True)
     for name, img in (("left", left), ("right", right)):
         (workdir / f"{name}.hex").write_text("\n".join(f"{v:02x}" for v in img.reshape(-1)) + "\n")

@@ -21,9 +21,10 @@ import time
 from pathlib import Path
 
 from amaranth.back import verilog as amaranth_verilog
+from cocotb_tools.runner import Verilator, get_results, get_runner
 
 __all__ = ["ROOT", "BUILD", "SIMULATORS", "verilog", "write_verilog", "icarus_source", "tool_env",
-           "run_cocotb", "LINT_WAIVERS", "lint", "SimulatorMissing"]
+           "run_cocotb", "LINT_WAIVERS", "lint", "SimulatorMissing", "check_simulator"]
 
 ROOT = Path(__file__).resolve().parent.parent
 BUILD = ROOT / "build"
@@ -104,10 +105,13 @@ def tool_env() -> dict:
     return env
 
 
-def _check_simulator(sim: str, env: dict) -> None:
-    if sim not in SIMULATORS:
-        raise ValueError(f"unknown simulator {sim!r}; choose {' or '.join(SIMULATORS)}")
-    exe = "verilator" if sim == "verilator" else "iverilog"
+def check_simulator(sim: str, env: dict | None = None, kinds=SIMULATORS) -> None:
+    """ValueError unless ``sim`` is one of ``kinds``; :class:`SimulatorMissing` unless its program
+    (``iverilog`` for Icarus, ``verilator`` for the others) is on the tools' PATH."""
+    if sim not in kinds:
+        raise ValueError(f"unknown simulator {sim!r}; choose {' or '.join(kinds)}")
+    env = env or tool_env()
+    exe = "iverilog" if sim == "icarus" else "verilator"
     if shutil.which(exe, path=env["PATH"]) is None:
         raise SimulatorMissing(f"simulator {sim}: {exe} is not installed (run make install)")
 
@@ -119,8 +123,6 @@ def _lean_verilator():
     on the full top level it makes the model 3.6x slower. A testbench that needs only a few
     signals marks them ``/*verilator public_flat_rw*/`` in its own Verilog instead.
     """
-    from cocotb_tools.runner import Verilator
-
     class LeanVerilator(Verilator):
         def _build_command(self):
             cmds = super()._build_command()
@@ -145,10 +147,8 @@ def run_cocotb(sim: str, component, toplevel: str, test_module: str, build_dir: 
     ``WAVES=1`` in the environment (or ``waves=True``) writes an FST waveform into ``build_dir``.
     Raises AssertionError naming the failing tests' count if any cocotb test fails.
     """
-    from cocotb_tools.runner import get_results, get_runner
-
     env = tool_env()
-    _check_simulator(sim, env)
+    check_simulator(sim, env)
     os.environ.update({k: env[k] for k in ("PATH", "VERILATOR_ROOT", "MAKEFLAGS") if k in env})
     waves = os.environ.get("WAVES", "0") not in ("", "0") if waves is None else waves
     build_dir = Path(build_dir)
@@ -199,7 +199,7 @@ def lint(path: Path, toplevel: str, sim: str = "verilator") -> subprocess.Comple
     :data:`LINT_WAIVERS`, or ``iverilog -g2001 -Wall`` (the design's own Verilog-2001, not the
     ``always_comb`` copy Icarus simulates; no waivers)."""
     env = tool_env()
-    _check_simulator(sim, env)
+    check_simulator(sim, env)
     if sim == "verilator":
         cmd = ["verilator", "--lint-only", "--quiet", "-Wall", "--top-module", toplevel]
         cmd += [f"-Wno-{w}" for w in LINT_WAIVERS] + [str(path)]

@@ -56,9 +56,9 @@ if cocotb:
             state = got
 
     async def _replay(dut, mode, corrupt=False):
+        from accuracy.io import demo_pair
         from golden.frame import matcher_lines
         from golden.ga import match_lines
-        from golden.io import demo_pair
 
         cfg = preset(mode)
         tb = Clocked(dut)

@@ -12,8 +12,8 @@ import json
 
 import pytest
 
-from golden.io import InputError
-from sim.sim_cmd import simulate
+from cli.errors import USER_ERRORS as InputError
+from cli.sim import simulate
 
 # Icarus runs this design at a few hundred cycles per second (a paper line is 47k cycles), so it
 # gets two segment lines here and a paper line in the slow suite
@@ -46,8 +46,8 @@ def test_mismatch_is_reported():
     """A corrupted RTL record must fail the check and name the line and the first pixel."""
     import numpy as np
 
+    from accuracy.io import demo_pair
     from golden import preset
-    from golden.io import demo_pair
     from sim import cosim
 
     cfg = preset("segment")

@@ -313,9 +313,9 @@ if cocotb:
     @cocotb.test(timeout_time=2, timeout_unit="ms")
     async def check_motorcycle(dut):
         """Real scan lines of the motorcycle pair: the exact optimum, perturbed optima, random citizens."""
+        from accuracy.io import demo_pair
         from golden.dp import solve
         from golden.frame import matcher_lines
-        from golden.io import demo_pair
 
         tb = FitnessTB(dut)
         await tb.start()

@@ -101,8 +101,8 @@ def harness(cfg: Config, banks: int = 1):
 # ---- golden side ------------------------------------------------------------------------------
 def demo_lines(cfg):
     """Smoothed camera lines of the motorcycle pair (left, right) and the matcher's (I_l, I_r)."""
+    from accuracy.io import demo_pair
     from golden.frame import matcher_lines
-    from golden.io import demo_pair
     from golden.smoother import smooth
 
     left, right, _, _ = demo_pair(cfg)

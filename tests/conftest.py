@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
+from accuracy.io import demo_pair
 from golden import preset
 from golden.frame import matcher_lines
-from golden.io import demo_pair
 
 
 @pytest.fixture(scope="session")

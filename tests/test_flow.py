@@ -19,6 +19,7 @@ import pytest
 from amaranth.hdl import Elaboratable, Module
 from amaranth.sim import Simulator
 
+from cli import main
 from golden.config import preset
 from golden.frame import match_frame
 from rtl.board import (
@@ -34,7 +35,6 @@ from rtl.board import (
 )
 from rtl.smoother import Smoother
 from sim import flow
-from sim.cli import main
 from sim.hdl import ROOT, verilog
 from sim.host_model import HostRandom
 from sim.synth import path_depths, synthesize
@@ -72,7 +72,7 @@ def test_verilog_writes_every_block_and_a_manifest(sources):
 def test_verilog_is_byte_identical_from_another_process(sources, tmp_path):
     """A second run in a fresh interpreter with another hash seed (set and dict orders of names)."""
     env = dict(os.environ, PYTHONHASHSEED="12345")
-    res = subprocess.run([sys.executable, "-m", "sim.cli", "verilog", "--out", str(tmp_path / "v")],
+    res = subprocess.run([sys.executable, "-m", "cli", "verilog", "--out", str(tmp_path / "v")],
                          cwd=ROOT, env=env, capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
     a = sorted(p.name for p in sources.iterdir())

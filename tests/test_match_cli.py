@@ -7,7 +7,8 @@ import cv2
 import numpy as np
 import pytest
 
-from sim.cli import main
+from cli import main
+from cli.common import output_folder
 
 
 def run(argv, capsys):
@@ -116,8 +117,6 @@ def test_console_script_installed():
 
 
 def test_output_folder_replaces_its_own_subfolders(tmp_path):
-    from golden.pipeline import output_folder
-
     out = tmp_path / "o"
     for text in ("first", "second"):
         with output_folder(str(out)) as stage:

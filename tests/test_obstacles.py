@@ -1,4 +1,4 @@
-"""golden.camera, golden.obstacles and golden.warning on hand-made disparity maps and tracks."""
+"""warner.camera, .obstacles, .tracking and .warning on hand-made disparity maps and tracks."""
 
 import dataclasses
 import math
@@ -7,9 +7,13 @@ import wave
 import numpy as np
 import pytest
 
-from golden.camera import Camera, CameraError
-from golden.obstacles import Detection, DetectorParams, Tracker, detect, paper_mask
-from golden.warning import TAPS, Policy, WarningPolicy, render_wav
+from accuracy.anchors import run_anchor
+from accuracy.io import demo_pair
+from golden import preset
+from warner.camera import Camera, CameraError
+from warner.obstacles import Detection, DetectorParams, detect, paper_mask
+from warner.tracking import Tracker, TrackState
+from warner.warning import TAPS, Policy, WarningPolicy, render_wav
 
 CAM = Camera()
 
@@ -150,10 +154,6 @@ def test_paper_rule_follows_one_outlier_pixel():
 def test_paper_rule_on_the_motorcycle_pair():
     """The issue's measurement: the rule as printed keeps under 1 % of the true nearest objects of
     StereoBM's map, a percentile for the maximum most of them."""
-    from golden import preset
-    from golden.anchors import run_anchor
-    from golden.io import demo_pair
-
     cfg = preset("paper")
     left, right, truth, _ = demo_pair(cfg)
     near = paper_mask(truth)
@@ -217,7 +217,6 @@ def test_a_track_leaving_below_the_view_is_predicted():
 
 # ---- policy -------------------------------------------------------------------------------------
 def state(id_, tti, bearing=0.0, kind="obstacle", in_path=True, confirmed=True):
-    from golden.obstacles import TrackState
 
     return TrackState(id_, kind, tti * 1.2, tti, 0.0, bearing, in_path, confirmed, False, None, False, None)
 

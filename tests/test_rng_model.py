@@ -1,14 +1,23 @@
 import numpy as np
 import pytest
 
-from golden.rng import RND10, RND32, RND100, RND256, Registers, Streams, byte_stream, line_seed, tables
+from golden.rng import (
+    RND10,
+    RND32,
+    RND100,
+    RND256,
+    Registers,
+    Streams,
+    byte_stream,
+    line_seed,
+    tables,
+    xorshift_words,
+)
 
 
 def test_xorshift32_known_answer():
     # Marsaglia's xorshift32 (13, 17, 5) from state 1: 270369, 67634689, 2647435461
-    from golden.rng import _xorshift_words
-
-    words, _ = _xorshift_words(np.array([1], dtype=np.uint32), 3)
+    words, _ = xorshift_words(np.array([1], dtype=np.uint32), 3)
     assert words[0].tolist() == [270369, 67634689, 2647435461]
 
 

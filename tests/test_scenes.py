@@ -1,4 +1,4 @@
-"""golden.scenes: the textures are there offline, the ground truth is exact, the tracks are right."""
+"""warner.scenes: the textures are there offline, the ground truth is exact, the tracks are right."""
 
 import json
 import math
@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from golden.camera import Camera
-from golden.obstacles import match_confidence
-from golden.scenes import SCENES, TEXTURES, make_scene, render, texture, truth, write_sequence
+from warner.camera import Camera
+from warner.obstacles import match_confidence
+from warner.scenes import SCENES, TEXTURES, make_scene, render, texture, truth, write_sequence
 
 SMALL = Camera().scaled(160, 120)
 

@@ -10,9 +10,9 @@ import cv2
 import numpy as np
 import pytest
 
-from golden.camera import Camera
-from golden.scenes import make_scene, write_sequence
-from sim.cli import main
+from cli import main
+from warner.camera import Camera
+from warner.scenes import make_scene, write_sequence
 
 SMALL = Camera().scaled(160, 120)
 

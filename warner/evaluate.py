@@ -1,6 +1,6 @@
 """Evaluation of the warning chain on generated scenes with ground truth (``seeing-eye warn --evaluate``).
 
-Every scene of :data:`golden.scenes.SCENES` is rendered at each frame rate, matched by each matcher,
+Every scene of :data:`warner.scenes.SCENES` is rendered at each frame rate, matched by each matcher,
 and run through detection, tracking and the warning policy; the warnings are then held against the
 scene's hazard tracks. Definitions (per in-path hazard, i.e. not the walls beside the path):
 
@@ -17,7 +17,8 @@ scene's hazard tracks. Definitions (per in-path hazard, i.e. not the walls besid
 * **drop-offs / overhangs caught**: warned >= 2 s and with the right kind.
 
 Rendered frames and disparity maps are cached (``cache`` folder), keyed by scene, seed, frame rate,
-line step and matcher, so the detector can be re-run without re-matching.
+line step and matcher, so the detector can be re-run without re-matching. ``progress(total, desc)``
+(for instance :func:`cli.common.progress_bar`) gives the bars of the rendering and the matching.
 """
 
 from __future__ import annotations
@@ -25,11 +26,14 @@ from __future__ import annotations
 import json
 import math
 import os
-import sys
 import time
 from dataclasses import dataclass
 
 import numpy as np
+
+from accuracy.anchors import run_anchor
+from golden.config import preset
+from golden.frame import match_frame
 
 from .camera import Camera
 from .obstacles import DetectorParams
@@ -37,7 +41,7 @@ from .scenes import SCENES, make_scene, render, truth
 from .warning import WarningChain
 
 __all__ = ["EVAL_SCENES", "EVAL_FPS", "MATCHERS", "Sequence", "load_sequence", "disparity_maps", "run_chain",
-           "score", "evaluate", "match_rows", "summary_table"]
+           "score", "evaluate", "match_rows", "summary_table", "detail_table", "tag"]
 
 EVAL_SCENES = tuple(SCENES)
 EVAL_FPS = (10.0, 30.0)
@@ -49,11 +53,18 @@ GAP_S = 0.3
 LEAD_S = 2.0
 
 
-def _bar(total, desc, unit="frame"):
-    from tqdm import tqdm
+class _NoBar:
+    """What ``progress`` returns when no bar is wanted."""
 
-    return tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, leave=False,
-                disable=os.environ.get("SEEING_EYE_PROGRESS", "1") == "0")
+    def update(self, n: int = 1) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+def _no_bar(total, desc, unit="frame"):
+    return _NoBar()
 
 
 @dataclass
@@ -78,7 +89,7 @@ def _seq_seed(seed: int, fps_index: int) -> int:
 
 def load_sequence(name: str, seed: int, fps: float, line_step: int, cache: str | None = None,
                   camera: Camera | None = None, max_frames: int | None = None,
-                  duration_s: float | None = None) -> Sequence:
+                  duration_s: float | None = None, progress=None) -> Sequence:
     """Render (or load from ``cache``) every frame of a scene, rows ``0, line_step, ...`` only."""
     scene = make_scene(name, seed, fps, camera=camera, duration_s=duration_s)
     cam = scene.camera
@@ -98,7 +109,7 @@ def load_sequence(name: str, seed: int, fps: float, line_step: int, cache: str |
     G = np.zeros((n, len(rows), cam.width), np.float32)
     ids = np.zeros((n, len(rows), cam.width), np.int16)
     tr = []
-    bar = _bar(n, f"render {name} {fps:g} fps")
+    bar = (progress or _no_bar)(n, f"render {name} {fps:g} fps", unit="frame")
     for k in range(n):
         fr = render(scene, k, rows)
         L[k], R[k], G[k], ids[k] = fr.left, fr.right, fr.disparity, fr.ids
@@ -113,10 +124,6 @@ def load_sequence(name: str, seed: int, fps: float, line_step: int, cache: str |
 
 def match_rows(left, right, rows, cam: Camera, matcher: str, frame_seed: int):
     """Disparity of the given rows of a pair (arrays hold those rows only), float32 with NaN."""
-    from .anchors import run_anchor
-    from .config import preset
-    from .frame import match_frame
-
     if matcher in ("paper", "segment"):
         cfg = preset(matcher, width=cam.width, height=cam.height)
         full_l = np.zeros((cam.height, cam.width), np.uint8)
@@ -124,15 +131,13 @@ def match_rows(left, right, rows, cam: Camera, matcher: str, frame_seed: int):
         full_l[rows], full_r[rows] = left, right
         return match_frame(full_l, full_r, cfg, frame_seed, rows).disparity[rows]
     if matcher in ("bm", "sgbm"):
-        from .config import preset as _p
-
-        cfg = _p("paper", width=cam.width, height=cam.height)
+        cfg = preset("paper", width=cam.width, height=cam.height)
         name = {"bm": "StereoBM", "sgbm": "StereoSGBM"}[matcher]
         return run_anchor(name, np.ascontiguousarray(left), np.ascontiguousarray(right), cfg)[0]
     raise ValueError(f"unknown matcher {matcher!r}; matchers are {', '.join(MATCHERS)}")
 
 
-def disparity_maps(seq: Sequence, matcher: str, cache: str | None = None):
+def disparity_maps(seq: Sequence, matcher: str, cache: str | None = None, progress=None):
     """(maps (n, rows, W) float32, matcher seconds per frame) of a sequence, cached."""
     if matcher == "truth":
         g = seq.gt.astype(np.float32).copy()
@@ -145,7 +150,8 @@ def disparity_maps(seq: Sequence, matcher: str, cache: str | None = None):
             with np.load(path) as z:
                 return z["disparity"].astype(np.float32), float(z["seconds"])
     out = np.zeros(seq.gt.shape, np.float32)
-    bar = _bar(len(seq.left), f"{matcher} {seq.scene.name} {seq.scene.fps:g} fps")
+    bar = (progress or _no_bar)(len(seq.left), f"{matcher} {seq.scene.name} {seq.scene.fps:g} fps",
+                                unit="frame")
     t0 = time.perf_counter()
     for k in range(len(seq.left)):
         out[k] = match_rows(seq.left[k], seq.right[k], seq.rows, seq.scene.camera, matcher, k)
@@ -158,7 +164,9 @@ def disparity_maps(seq: Sequence, matcher: str, cache: str | None = None):
     return out, secs
 
 
-def _tag(seq: Sequence, k: int, fd) -> None:
+def tag(seq: Sequence, k: int, fd) -> None:
+    """Tag each detection of frame ``k`` with the hazard whose surfaces hold at least 30 % of its
+    pixels (in the walking corridor where it reaches into it), or None."""
     ids = seq.ids[k]
     for det in fd.detections:
         sel = fd.labels == det.label
@@ -180,7 +188,7 @@ def run_chain(seq: Sequence, maps: np.ndarray, detector: DetectorParams | None =
     outs = []
     for k in range(len(maps)):
         o = chain.step(maps[k], seq.rows, k / seq.scene.fps, seq.left[k], seq.right[k],
-                       tagger=lambda fd, k=k: _tag(seq, k, fd))
+                       tagger=lambda fd, k=k: tag(seq, k, fd))
         outs.append(o)
     return outs
 
@@ -327,7 +335,7 @@ def detail_table(rows: list) -> str:
 
 def evaluate(matchers=("paper", "segment"), rules=("robust", "paper"), scenes=EVAL_SCENES, fps_list=EVAL_FPS,
              seed: int = 1, line_step: int = 4, cache: str | None = "build/warn-cache", camera=None,
-             max_frames: int | None = None, log=print) -> list:
+             max_frames: int | None = None, log=print, progress=None) -> list:
     """Run the evaluation; returns one row per (matcher, rule, fps) with pooled and per-sequence results."""
     for m in matchers:
         if m not in MATCHERS:
@@ -340,9 +348,9 @@ def evaluate(matchers=("paper", "segment"), rules=("robust", "paper"), scenes=EV
     per = {}
     for name, s, fps in seqs:
         seq = load_sequence(name, s, fps, line_step, cache, camera, max_frames,
-                            EVAL_DURATIONS.get((name, float(fps))))
+                            EVAL_DURATIONS.get((name, float(fps))), progress=progress)
         for m in matchers:
-            maps, secs = disparity_maps(seq, m, cache)
+            maps, secs = disparity_maps(seq, m, cache, progress=progress)
             for rule in rules:
                 outs = run_chain(seq, maps, DetectorParams(rule=rule))
                 r = score(seq, outs)

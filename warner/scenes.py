@@ -1,6 +1,6 @@
 """Textured stereo walking sequences with exact ground truth, for the warning chain.
 
-A small ray caster renders what the glasses' two cameras (:class:`golden.camera.Camera`) see while a
+A small ray caster renders what the glasses' two cameras (:class:`warner.camera.Camera`) see while a
 person walks at ``speed`` m/s through a scene of planar patches and cylinders covered with real
 photographic textures from scikit-image (``brick``, ``gravel``, ``grass``, ``moon``, ``camera`` and
 crops of the Middlebury motorcycle photo; all ship in the wheel, nothing is downloaded).
@@ -40,6 +40,7 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
+from skimage import data
 
 from .camera import Camera
 
@@ -56,8 +57,6 @@ TEXTURES = ("brick", "gravel", "grass", "moon", "camera", "motorcycle")
 @functools.cache
 def texture(name: str) -> tuple:
     """Mip-map pyramid (float32 0..1, level 0 first) of a scikit-image texture."""
-    from skimage import data
-
     if name == "motorcycle":
         img = cv2.cvtColor(data.stereo_motorcycle()[0], cv2.COLOR_RGB2GRAY)[:, 100:612]
         img = cv2.resize(img, (512, 512), interpolation=cv2.INTER_AREA)

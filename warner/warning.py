@@ -30,9 +30,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from golden.haptic import SILENT, ChannelCommand, HapticConfig, frame_writes, tap_intervals
+
 from .camera import Camera
-from .haptic import SILENT, ChannelCommand, HapticConfig, frame_writes, tap_intervals
-from .obstacles import DetectorParams, Tracker, TrackerParams, detect, side_of
+from .obstacles import DetectorParams, detect, side_of
+from .tracking import Tracker, TrackerParams
 
 __all__ = ["Policy", "HazardWarning", "FrameWarning", "WarningPolicy", "WarningChain", "FrameOutput",
            "render_wav", "TONE_HZ", "TAPS"]

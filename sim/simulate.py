@@ -1,0 +1,93 @@
+"""One stereo pair through the RTL top level, every scan line checked against the golden model, and
+the frame rate from the simulated cycle count: the work behind ``seeing-eye sim`` (whose options
+are checked in :mod:`cli.sim`)."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+
+import numpy as np
+
+from accuracy.metrics import metrics
+from accuracy.pictures import colorize, grey_panel, strip, write_png
+from golden.config import Config
+from golden.frame import match_frame
+
+from . import cosim
+
+__all__ = ["simulate_pair"]
+
+
+def simulate_pair(l_img, r_img, truth, info: dict, cfg: Config, sel: range, seed: int, stage: str, work: str,
+                  selection: str, simulator: str = "verilator", clock_mhz: float = 100.0, waves: bool = False,
+                  vs_native: bool = False, progress=None) -> dict:
+    """Simulate the lines ``sel`` of a pair (at the configured size) in the folder ``work`` and write
+    ``report.json``, ``disparity.png``, ``disparity.npy`` and ``compare.png`` into ``stage``.
+
+    ``progress(stage, name)`` (or None) gives a ``callback(done, total)`` for the golden model
+    (``"golden"``, the mode) and the RTL (``"rtl"``, the simulator); ``selection`` is the lines as
+    the user gave them. A missing simulator raises :class:`sim.hdl.SimulatorMissing`.
+    """
+    progress = progress or (lambda what, name: None)
+    t0 = time.perf_counter()
+    golden = match_frame(l_img, r_img, cfg, int(seed), np.array(sel), progress=progress("golden", cfg.mode))
+    golden_s = time.perf_counter() - t0
+    bar = progress("rtl", simulator)
+    if bar is not None:
+        print(f"building the {simulator} model (a minute or two) ...", file=sys.stderr, flush=True)
+    rec = cosim.run(cfg, l_img, r_img, sel, int(seed), simulator, work, progress=bar, waves=waves)
+    if bar:
+        bar(len(sel), len(sel))
+    _, bad = cosim.check(rec, l_img, r_img, cfg, sel, int(seed), golden=golden)
+    rtl = np.full((cfg.height, cfg.width), np.nan, np.float32)
+    done = [y for y in sel if y in rec.stats]
+    rtl[done] = rec.disparity[done] / cfg.spacing
+    per_line = np.array([rec.stats[y][0] for y in done]) if done else np.zeros(1)
+    full = len(sel) == cfg.height
+    clock = clock_mhz * 1e6
+    report = {
+        "simulator": simulator, "mode": cfg.mode, "seed": int(seed),
+        "width": cfg.width, "height": cfg.height,
+        "lines": {"selection": selection, "count": len(sel)},
+        "lines_checked": len(sel), "lines_mismatched": len(bad),
+        "mismatches": [{"line": y, "first_pixel": x, "rtl": a, "golden": b}
+                       for y, x, a, b in bad[:20]],
+        "cycles_total": rec.frame_cycles,
+        "cycles_per_line": {"min": int(per_line.min()), "median": float(np.median(per_line)),
+                            "max": int(per_line.max()), "mean": float(per_line.mean())},
+        "generations_per_line": float(np.mean([rec.stats[y][1] for y in done])) if done else 0.0,
+        "clock_hz": clock,
+        "fps": clock / rec.frame_cycles if full and rec.frame_cycles else None,
+        "fps_estimate": clock / (per_line.mean() * cfg.height),
+        "fps_note": ("measured: clock / cycles of the whole frame, pixel input, GA and output "
+                     "overlapped" if full else "a subset of lines: fps_estimate = clock / (mean "
+                     "engine cycles per line x height); run all lines for the measured rate"),
+        "wall_s": round(rec.wall_s, 2), "build_s": round(rec.build_s, 2),
+        "golden_s": round(golden_s, 2),
+        "camera": "one pixel per clock on both cameras whenever a line-memory pair is free",
+        "build_folder": work,
+        **info,
+    }
+    if vs_native and simulator != "native":
+        nat = cosim.run(cfg, l_img, r_img, sel, int(seed), "native", work + "-native")
+        report["native_wall_s"] = round(nat.wall_s, 2)
+        report["speed_ratio_vs_native"] = round(rec.wall_s / max(nat.wall_s, 1e-9), 2)
+    if truth is not None:
+        rows = np.array(done)
+        if len(rows):
+            report["metrics"] = metrics(rtl[rows], truth[rows])
+    write_png(os.path.join(stage, "disparity.png"), colorize(rtl, cfg.disp_max))
+    panels = [grey_panel(l_img), colorize(rtl, cfg.disp_max), colorize(golden.disparity, cfg.disp_max)]
+    titles = ["left", f"RTL ({simulator})", "golden model"]
+    if truth is not None:
+        panels.append(colorize(truth, cfg.disp_max))
+        titles.append("ground truth")
+    write_png(os.path.join(stage, "compare.png"), strip(panels, titles, columns=2))
+    np.save(os.path.join(stage, "disparity.npy"), rtl)
+    with open(os.path.join(stage, "report.json"), "w") as f:
+        json.dump(report, f, indent=2)
+        f.write("\n")
+    return report
