@@ -48,7 +48,7 @@ class Config:
         ``disp_min`` .. ``disp_max`` pixels, inclusive. The paper does not give the value. We use
         0..63: a canonical (rectified, parallel) rig sees only non-negative disparities, and 63
         pixels is the disparity of an object 0.48 m away for the glasses' camera model (focal
-        length 500 px, baseline 6 cm; :mod:`golden.obstacles`), closer than which a warning would
+        length 500 px, baseline 6 cm; :mod:`warner.camera`), closer than which a warning would
         come too late to matter. 64 levels also make the create-gene table a plain 2-bit shift.
 
     Cost, equation (7)
