@@ -1,1 +1,2 @@
-"""Host side of the project: the command line, the simulation drivers and the toolflow scripts."""
+"""Host side of the project: elaboration and simulation drivers, the co-simulation and the toolflow (the
+command line is :mod:`cli`)."""
