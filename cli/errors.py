@@ -3,14 +3,17 @@
 Every command raises :class:`UserError` for a mistake in what the user typed or gave (an option out
 of range, a missing file, an impossible combination). The libraries keep their own error types
 (:class:`golden.config.ConfigError` for a configuration, :class:`accuracy.io.InputError` for an
-unreadable image or ground truth); :data:`USER_ERRORS` lists them all, and :func:`cli.main` turns any
-of them into one line ``seeing-eye <command>: error: ...`` and exit status 2.
+unreadable image or ground truth, :class:`sim.hdl.SimulatorMissing` for a simulator that is not
+installed); :data:`USER_ERRORS` lists them all, and :func:`cli.main` turns any of them into one line
+``seeing-eye <command>: error: ...`` and exit status 2. (A camera the user describes impossibly,
+:class:`warner.camera.CameraError`, is reported by ``seeing-eye warn`` as ``camera: ...``.)
 """
 
 from __future__ import annotations
 
 from accuracy.io import InputError
 from golden.config import ConfigError
+from sim.hdl import SimulatorMissing
 
 __all__ = ["UserError", "USER_ERRORS"]
 
@@ -20,4 +23,4 @@ class UserError(Exception):
 
 
 #: Every exception that reports a user mistake (exit status 2, no traceback).
-USER_ERRORS = (UserError, ConfigError, InputError)
+USER_ERRORS = (UserError, ConfigError, InputError, SimulatorMissing)

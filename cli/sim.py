@@ -65,12 +65,9 @@ def simulate(left=None, right=None, gt=None, mode="paper", seed=0, lines=None, o
         return None if quiet else progress_bar(len(sel), f"{what} {name}")
 
     with output_folder(out) as stage:
-        try:
-            return simulate_pair(l_img, r_img, truth, info, cfg, sel, seed, stage, work,
-                                 lines or f"0:{cfg.height}:1", simulator, clock_mhz, waves, vs_native,
-                                 progress=progress)
-        except SimulatorMissing as exc:
-            raise UserError(str(exc)) from None
+        return simulate_pair(l_img, r_img, truth, info, cfg, sel, seed, stage, work,
+                             lines or f"0:{cfg.height}:1", simulator, clock_mhz, waves, vs_native,
+                             progress=progress)
 
 
 def run(args) -> int:
