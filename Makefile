@@ -33,7 +33,7 @@ test-all: $(STAMP)
 	$(BIN)/pytest -n $(JOBS)
 
 lint: $(STAMP)
-	$(BIN)/ruff check golden accuracy warner cli rtl sim tb tests scripts
+	$(BIN)/ruff check golden accuracy warner cli rig rtl sim tb tests scripts
 
 demo: $(STAMP)
 	$(BIN)/seeing-eye match --demo --mode segment --out build/demo
