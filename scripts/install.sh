@@ -27,6 +27,18 @@ if [ ! -f /usr/include/lz4.h ]; then
     echo "install: no apt-get; WAVES=1 on Verilator needs liblz4-dev" >&2
   fi
 fi
+if ! command -v ccache >/dev/null 2>&1; then
+  # Verilator's C++ compiles go through ccache (OBJCACHE=ccache, see sim/hdl.py): a model rebuilt
+  # from the same Verilog, in any build folder, compiles from the cache
+  echo "install: ccache not found; installing it for Verilator's C++ builds"
+  if command -v apt-get >/dev/null 2>&1; then
+    sudo_cmd=""
+    [ "$(id -u)" -ne 0 ] && sudo_cmd="sudo"
+    $sudo_cmd apt-get install -y -qq ccache || $sudo_cmd sh -c "apt-get update -qq && apt-get install -y -qq ccache"
+  else
+    echo "install: no apt-get; Verilator builds run without ccache" >&2
+  fi
+fi
 if ! command -v g++ >/dev/null 2>&1 || ! command -v make >/dev/null 2>&1; then
   echo "install: Verilator needs g++ and make" >&2
   exit 1

@@ -21,7 +21,7 @@ import numpy as np
 from golden.config import Config
 from golden.frame import match_frame
 
-from .hdl import LINT_WAIVERS, ROOT, SimulatorMissing, run_cocotb, tool_env, write_verilog
+from .hdl import LINT_WAIVERS, ROOT, SimSettings, SimulatorMissing, build, tool_env, write_verilog
 
 __all__ = ["CosimRecord", "prepare", "run", "parse", "check"]
 
@@ -85,10 +85,12 @@ def run(cfg: Config, left, right, sel: range, seed: int, simulator: str, workdir
         watcher = threading.Thread(target=_watch, args=(prog, progress, stop), daemon=True)
         watcher.start()
         try:
-            run_cocotb(simulator, None, "cosim_tb", "sim.cosim_test", workdir, waves=waves,
-                       extra_sources=sources, parameters=parameters(cfg), plusargs=args,
-                       extra_env={"COSIM_PROGRESS": str(prog), "COSIM_LINES": str(len(sel))},
-                       build_args=["--timing"], timing=timing, public_all=False)
+            settings = SimSettings(simulator, "cosim_tb", waves=waves, parameters=parameters(cfg),
+                                   plusargs=args, build_args=["--timing"], public_all=False)
+            model = build(settings, sources=sources)
+            run = model.run("sim.cosim_test", run_dir=workdir,
+                            env={"COSIM_PROGRESS": str(prog), "COSIM_LINES": str(len(sel))})
+            timing.update(build_s=model.build_s, run_s=run.run_s)
         finally:
             stop.set()
             watcher.join()

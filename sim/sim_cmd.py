@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import sys
 import time
 
@@ -16,7 +15,7 @@ from golden.io import InputError
 from golden.metrics import metrics
 from golden.pipeline import load_inputs, output_folder, parse_lines, parse_mode, progress_bar
 
-from .hdl import SIMULATORS, SimulatorMissing, tool_env
+from .hdl import SIMULATOR_EXE, SIMULATORS, SimulatorMissing, check_simulator
 
 __all__ = ["add_parser", "run", "simulate"]
 
@@ -46,9 +45,11 @@ def add_parser(sub):
 def _check_simulator(name: str) -> None:
     if name not in KINDS:
         raise InputError(f"--simulator {name!r}: choose one of {', '.join(KINDS)}")
-    exe = "iverilog" if name == "icarus" else "verilator"
-    if shutil.which(exe, path=tool_env()["PATH"]) is None:
-        raise InputError(f"--simulator {name}: {exe} is not installed (run make install)")
+    try:
+        check_simulator("verilator" if name == "native" else name)
+    except SimulatorMissing:
+        exe = SIMULATOR_EXE["verilator" if name == "native" else name]
+        raise InputError(f"--simulator {name}: {exe} is not installed (run make install)") from None
 
 
 def simulate(left=None, right=None, gt=None, mode="paper", seed=0, lines=None, out="build/sim",

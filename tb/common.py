@@ -1,15 +1,23 @@
-"""Shared testbench pieces: configuration hand-over, clock and reset, packing of Amaranth layouts,
-monitors and scoreboards on cocotb-bus, and the pytest side that builds each case in its own folder.
+"""Shared testbench pieces: configuration hand-over, the testbench base (clock, reset, idle and
+back-pressure generators), packing of Amaranth layouts, monitors and scoreboards on cocotb-bus, and the
+pytest side that builds each block once (``sim.hdl.build``'s cache) and runs it in a folder of its own.
 
 A test file ``tb/test_<block>.py`` holds both halves: pytest functions ``test_*`` (run on the host,
 one per simulator and parameter set) that elaborate the block and call :func:`run_block`, and cocotb
 coroutines ``check_*`` that run inside the simulator. The configuration crosses over as JSON in
 ``SEEING_EYE_CONFIG``; the random seed in ``SEEING_EYE_SEED`` (printed by both sides).
+
+Testbenches follow the shape of Forencich's cocotb testbenches: a ``TB`` class (a :class:`BlockTB`)
+owns the clock, the reset, the sources and the sinks; the driver and the in-order checker of a stream
+are separate coroutines; idle cycles on a source and back-pressure on a sink come from generators
+given as parameters (:func:`no_pause`, :func:`random_pause`, :func:`random_gaps` or any iterator,
+``itertools.cycle([0, 0, 3])`` for a fixed pattern).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import json
 import os
 import re
@@ -19,8 +27,12 @@ import numpy as np
 from amaranth.hdl import Shape
 
 from golden.config import Config
+from sim.hdl import SIMULATORS, SimSettings, run_cocotb
 
-SIMULATORS = ("verilator", "icarus")
+__all__ = ["SIMULATORS", "config_env", "build_dir", "run_block", "env_config", "env_seed", "env_json",
+           "pack", "unpack", "mismatch", "no_pause", "random_pause", "random_gaps", "Clocked", "BlockTB",
+           "checked_scoreboard"]
+
 BUILD_TB = Path(__file__).resolve().parent.parent / "build" / "tb"
 
 
@@ -32,22 +44,23 @@ def config_env(cfg: Config) -> str:
 
 
 def build_dir(request) -> Path:
-    """build/tb/<test id>, so parametrisations never share a build."""
+    """build/tb/<test id>, for a test's own files (lint input); simulation runs get fresh folders."""
     name = re.sub(r"[^A-Za-z0-9_.-]+", "_", request.node.name).strip("_")
     return BUILD_TB / name
 
 
 def run_block(sim: str, request, component, toplevel: str, module: str, cfg: Config,
               seed: int | None = None, testcase=None, **env):
-    """Elaborate ``component``, run the cocotb tests of ``module`` on ``sim``."""
-    from sim.hdl import run_cocotb
-
+    """Elaborate ``component`` (built once per Verilog text and simulator, then reused), run the
+    cocotb tests of ``module`` on ``sim`` in a fresh run folder."""
     seed = int(os.environ.get("SEEING_EYE_SEED", "0")) if seed is None else seed
     print(f"{toplevel} on {sim}: seed {seed}")
     extra = {"SEEING_EYE_CONFIG": config_env(cfg), "SEEING_EYE_SEED": str(seed)}
     extra.update({k: v if isinstance(v, str) else json.dumps(v) for k, v in env.items()})
-    return run_cocotb(sim, component, toplevel, module, build_dir(request), extra_env=extra,
-                      testcase=testcase)
+    run = run_cocotb(SimSettings(sim, toplevel), module, component, env=extra, testcase=testcase)
+    reuse = "reused" if run.model.reused else f"built in {run.model.build_s:.1f} s"
+    print(f"{toplevel} on {sim}: model {run.model.folder.name} {reuse}, ran in {run.run_s:.1f} s")
+    return run
 
 
 # ---- simulator side -------------------------------------------------------------------------
@@ -96,6 +109,26 @@ def mismatch(what: str, got, expected) -> str | None:
             f"got {got.reshape(-1)[k]}, expected {expected.reshape(-1)[k]}")
 
 
+def no_pause():
+    """No idle cycle before any item (a source) and no back-pressure (a sink)."""
+    return itertools.repeat(0)
+
+
+def random_pause(rng, p: float):
+    """Before each item, idle cycles one at a time while a draw falls below ``p`` (geometric)."""
+    while True:
+        n = 0
+        while p and rng.random() < p:
+            n += 1
+        yield n
+
+
+def random_gaps(rng, p: float, longest: int):
+    """Before each item, with chance ``p``, a gap of 1 .. ``longest`` idle cycles."""
+    while True:
+        yield int(rng.integers(1, longest + 1)) if p and rng.random() < p else 0
+
+
 class Clocked:
     """Clock and synchronous reset of a DUT with ``clk`` and ``rst``."""
 
@@ -119,6 +152,35 @@ class Clocked:
 
         for _ in range(n):
             await RisingEdge(self.dut.clk)
+
+
+class BlockTB:
+    """Base of a block's testbench: the configuration and seed handed over, a seeded generator, the
+    clock and reset (:class:`Clocked`), and the idle generator of its source(s) and back-pressure
+    generator of its sink(s). A subclass adds its sources, sinks, drivers and checkers."""
+
+    def __init__(self, dut, cfg: Config | None = None):
+        self.dut = dut
+        self.cfg = env_config() if cfg is None else cfg
+        self.seed = env_seed()
+        self.rng = np.random.default_rng(self.seed)
+        self.clock = Clocked(dut)
+        self.idle = no_pause()
+        self.backpressure = no_pause()
+
+    def set_idle_generator(self, generator=None):
+        """Idle cycles before each source item: an iterator of counts (None: none)."""
+        self.idle = no_pause() if generator is None else iter(generator)
+
+    def set_backpressure_generator(self, generator=None):
+        """Cycles a sink holds ``ready`` low before each item: an iterator of counts (None: none)."""
+        self.backpressure = no_pause() if generator is None else iter(generator)
+
+    async def reset(self, cycles: int = 2):
+        await self.clock.reset(cycles)
+
+    async def cycles(self, n: int):
+        await self.clock.cycles(n)
 
 
 def checked_scoreboard(dut, name: str):
