@@ -34,8 +34,8 @@ from amaranth.back import verilog as amaranth_verilog
 from cocotb_tools.runner import get_results
 
 __all__ = ["ROOT", "BUILD", "MODELS", "RUNS", "SIMULATORS", "SIMULATOR_EXE", "verilog", "write_verilog",
-           "icarus_source", "tool_env", "check_simulator", "waves_requested", "SimSettings", "Model", "SimRun",
-           "model_key", "build", "run_cocotb", "LINT_WAIVERS", "lint", "SimulatorMissing"]
+           "icarus_source", "tool_env", "check_simulator", "waves_requested", "SimSettings", "Model",
+           "SimRun", "model_key", "build", "run_cocotb", "LINT_WAIVERS", "lint", "SimulatorMissing"]
 
 ROOT = Path(__file__).resolve().parent.parent
 BUILD = ROOT / "build"
@@ -376,8 +376,9 @@ def build(settings: SimSettings, component=None, sources=()) -> Model:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-def run_cocotb(settings: SimSettings, test_module: str, component=None, *, sources=(), env: dict | None = None,
-               testcase=None, run_dir: Path | None = None, log_name: str = "sim.log") -> SimRun:
+def run_cocotb(settings: SimSettings, test_module: str, component=None, *, sources=(),
+               env: dict | None = None, testcase=None, run_dir: Path | None = None,
+               log_name: str = "sim.log") -> SimRun:
     """:func:`build` (or reuse) the model, then :meth:`Model.run` the cocotb tests of ``test_module``."""
     return build(settings, component, sources).run(test_module, env=env, testcase=testcase, run_dir=run_dir,
                                                    log_name=log_name)

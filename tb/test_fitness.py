@@ -21,8 +21,9 @@ from amaranth.hdl import Module, unsigned
 from amaranth.lib import data, memory, stream, wiring
 from amaranth.lib.wiring import In, Out
 
-from common import SIMULATORS, Clocked, env_config, env_json, env_seed, pack, run_block, unpack
+from common import SIMULATORS, BlockTB, build_dir, env_json, pack, random_gaps, run_block, unpack
 from golden.config import Config
+from golden.fitness import evaluate
 from rtl.common import strobe
 from rtl.fitness import Fitness, citizen_layout, min_depth, segment_layout, total_layout
 
@@ -88,28 +89,36 @@ except ImportError:  # pragma: no cover - the host side needs no simulator
     cocotb = None
 
 
-class FitnessTB:
-    """Clock, reset, line loading, the citizen driver and the in-order checker of both outputs."""
+class FitnessTB(BlockTB):
+    """The Fitness harness's testbench: clock, reset, the line loader, the citizen source (driver
+    :meth:`drive`, idle cycles from :attr:`idle`), the input monitor :meth:`monitor_input` (checks
+    ``ready`` and turns every accepted citizen into expected segment beats and a total, with the cycle
+    each must arrive in) and the in-order checker :meth:`check_outputs` of both outputs.
+
+    The monitor and the checker run from :meth:`start` to the end of the test, loads and resets
+    included: an output nobody expects fails at once. A reset drops what is in flight. Measured
+    and public: :attr:`intervals`, :attr:`latencies`, :attr:`seg_offsets`, :attr:`goods`.
+    """
 
     def __init__(self, dut):
-        from golden.fitness import evaluate
-
-        self.evaluate = evaluate
-        self.dut = dut
-        self.cfg = cfg = env_config()
+        super().__init__(dut)
+        cfg = self.cfg
         self.lanes = env_json("FITNESS_LANES")
         self.depth = env_json("FITNESS_DEPTH")
         self.tag_bits = env_json("FITNESS_TAG_BITS")
         self.ii = cfg.width // self.lanes
         self.per_seg = cfg.spacing // self.lanes
-        self.rng = np.random.default_rng(env_seed())
         self.cit_layout = citizen_layout(cfg, self.tag_bits)
         self.seg_layout = segment_layout(cfg, self.tag_bits)
         self.tot_layout = total_layout(cfg, self.tag_bits)
         self.load_layout = load_layout(cfg, self.lanes)
-        self.clock = Clocked(dut)
-        self.cycle = 0
-        self.sent = 0          # citizens accepted so far (the tag is this count mod 2**tag_bits)
+        self.tag_mask = (1 << self.tag_bits) - 1
+        self.cycle = 0            # cycles since start()
+        self.accepted = 0         # citizens accepted so far (a driven tag is this count mod 2**tag_bits)
+        self.first_of_call = 0    # number of the first citizen of the current run()
+        self.corrupt = None       # (citizen number in the run, segment) expected one too high
+        self.expected_segments = deque()
+        self.expected_totals = deque()
         self.latencies = []    # measured: total cycle - (accept cycle + II - 1)
         self.seg_offsets = []  # measured: beat cycle - (accept cycle + (i + 1) * P - 1)
         self.intervals = []    # cycles between acceptances of citizens offered back to back
@@ -123,9 +132,16 @@ class FitnessTB:
         d.threshold.value = 0
         d.i__payload.value = 0
         d.load__payload.value = 0
-        await self.clock.reset()
+        await self.reset()
         await RisingEdge(d.clk)
-        self.cycle = 0
+        cocotb.start_soon(self._count_cycles())
+        cocotb.start_soon(self.monitor_input())
+        cocotb.start_soon(self.check_outputs())
+
+    async def _count_cycles(self):
+        while True:
+            await RisingEdge(self.dut.clk)
+            self.cycle += 1
 
     async def load(self, il, ir):
         """Write both lines, ``lanes`` pixels a cycle, through the harness load port."""
@@ -138,81 +154,102 @@ class FitnessTB:
                                          left=[int(v) for v in il[a * lanes:(a + 1) * lanes]],
                                          right=[int(v) for v in ir[a * lanes:(a + 1) * lanes]])
             await RisingEdge(d.clk)
-            self.cycle += 1
         d.load__valid.value = 0
         self.il, self.ir = il, ir
 
     async def load_random(self):
-        """Load a random pair of lines (full pixel range) and mark the next citizen as a call's first."""
+        """Load a random pair of lines (full pixel range)."""
         top = self.cfg.max_pixel
         await self.load(self.rng.integers(0, top + 1, self.cfg.width),
                         self.rng.integers(0, top + 1, self.cfg.width))
-        self._call_sent = self.sent
 
     def expected(self, genes):
-        return self.evaluate(self.il[None], self.ir[None], np.asarray(genes, np.int16)[None, None],
-                             self.cfg)[0, 0].astype(int)
+        return evaluate(self.il[None], self.ir[None], np.asarray(genes, np.int16)[None, None],
+                        self.cfg)[0, 0].astype(int)
 
-    async def run(self, citizens, idle=0.0, corrupt=None):
-        """Send ``citizens`` (pairs of genes and threshold) and check every result.
+    # -- source: the driver -------------------------------------------------------------------
+    def _drive_idle(self):
+        """An idle cycle: valid low under a random payload and threshold, which must be ignored."""
+        cfg, d = self.cfg, self.dut
+        d.i__valid.value = 0
+        d.i__payload.value = pack(self.cit_layout, genes=[int(v) for v in self.rng.integers(
+            cfg.disp_min, cfg.disp_max + 1, cfg.n_genes)], tag=int(self.rng.integers(0, self.tag_mask + 1)))
+        d.threshold.value = int(self.rng.integers(0, 1 << cfg.cost_bits))
 
-        ``idle``: the chance of idle cycles (1 .. 2 II of them) before each citizen. ``corrupt``:
-        (citizen number in this call, segment) whose expected cost is made wrong by one.
-        """
-        cfg, d, ii, per_seg, depth = self.cfg, self.dut, self.ii, self.per_seg, self.depth
-        todo = deque(citizens)
-        exp_seg, exp_tot = deque(), deque()
-        holding = None
-        gap = 0
-        last_accept = None
-        offered_at = None
-        bound = self.cycle + len(citizens) * (3 * ii + 2) + depth + ii + 16
-        mask = (1 << self.tag_bits) - 1
-        while todo or holding is not None or exp_seg or exp_tot:
-            assert self.cycle <= bound, (f"cycle {self.cycle}: gave up waiting ({len(todo)} citizens unsent, "
-                                         f"{len(exp_seg)} segment beats and {len(exp_tot)} totals missing)")
-            if holding is None and todo:
-                if gap == 0 and idle and self.rng.random() < idle:
-                    gap = int(self.rng.integers(1, 2 * ii + 1))
-                if gap:
-                    gap -= 1
-                else:
-                    holding = todo.popleft()
-                    offered_at = self.cycle
-            if holding is None:  # idle: random payload, which must be ignored
-                d.i__valid.value = 0
-                d.i__payload.value = pack(self.cit_layout, genes=[int(v) for v in self.rng.integers(
-                    cfg.disp_min, cfg.disp_max + 1, cfg.n_genes)], tag=int(self.rng.integers(0, mask + 1)))
-                d.threshold.value = int(self.rng.integers(0, 1 << cfg.cost_bits))
-            else:
-                genes, thr = holding
-                d.i__valid.value = 1
-                d.i__payload.value = pack(self.cit_layout, genes=[int(g) for g in genes],
-                                          tag=self.sent & mask)
-                d.threshold.value = int(thr)
+    async def drive(self, citizens):
+        """Offer each (genes, threshold) after :attr:`idle`'s count of idle cycles, hold it until
+        accepted. Returns the number of idle cycles inserted."""
+        d = self.dut
+        idle_total = 0
+        for genes, thr in citizens:
+            gap = next(self.idle)
+            idle_total += gap
+            for _ in range(gap):
+                self._drive_idle()
+                await RisingEdge(d.clk)
+            d.i__valid.value = 1
+            d.i__payload.value = pack(self.cit_layout, genes=[int(g) for g in genes],
+                                      tag=self.accepted & self.tag_mask)
+            d.threshold.value = int(thr)
+            while True:
+                await ReadOnly()
+                taken = int(d.i__ready.value)
+                await RisingEdge(d.clk)
+                if taken:
+                    break
+        self._drive_idle()
+        return idle_total
+
+    # -- the input monitor: ready, and what each accepted citizen must give --------------------
+    async def monitor_input(self):
+        d, ii, per_seg, depth = self.dut, self.ii, self.per_seg, self.depth
+        last_accept = offered_at = None
+        while True:
             await ReadOnly()
             t = self.cycle
-            ready = int(d.i__ready.value)
+            if int(d.rst.value):  # a reset drops what is in flight
+                last_accept = offered_at = None
+                self.expected_segments.clear()
+                self.expected_totals.clear()
+                await RisingEdge(d.clk)
+                continue
+            ready, valid = int(d.i__ready.value), int(d.i__valid.value)
             want_ready = last_accept is None or t >= last_accept + ii
             assert ready == want_ready, (f"cycle {t}: ready is {ready}, expected {int(want_ready)} "
                                          f"(last acceptance in cycle {last_accept}, II {ii})")
-            if holding is not None and ready:
-                genes, thr = holding
+            if valid and offered_at is None:
+                offered_at = t
+            if valid and ready:
+                cit = data.Const(self.cit_layout, int(d.i__payload.value))
+                genes = np.array([cit.genes[k] for k in range(self.cfg.n_genes)])
+                thr, tag = int(d.threshold.value), int(cit.tag)
+                n = self.accepted
                 segs = self.expected(genes)
                 total = int(segs.sum())
-                n = self.sent
-                for i, s in enumerate(segs):
-                    exp_seg.append(dict(citizen=n, tag=n & mask, index=i, cost=int(s),
-                                        accept=t, cycle=t + (i + 1) * per_seg - 1 + depth, genes=genes))
-                exp_tot.append(dict(citizen=n, tag=n & mask, cost=total, good=int(total <= thr),
-                                    accept=t, cycle=t + ii - 1 + depth, genes=genes, thr=int(thr)))
-                if corrupt is not None and n - self._call_sent == corrupt[0]:
-                    exp_seg[-len(segs) + corrupt[1]]["cost"] += 1
+                beats = [dict(citizen=n, tag=tag, index=i, cost=int(c), accept=t,
+                              cycle=t + (i + 1) * per_seg - 1 + depth, genes=genes)
+                         for i, c in enumerate(segs)]
+                if self.corrupt is not None and n - self.first_of_call == self.corrupt[0]:
+                    beats[self.corrupt[1]]["cost"] += 1
+                self.expected_segments.extend(beats)
+                self.expected_totals.append(dict(citizen=n, tag=tag, cost=total, good=int(total <= thr),
+                                                 accept=t, cycle=t + ii - 1 + depth, genes=genes, thr=thr))
                 if last_accept is not None and offered_at <= last_accept + 1:
                     self.intervals.append(t - last_accept)
-                last_accept = t
-                self.sent += 1
-                holding = None
+                last_accept, offered_at = t, None
+                self.accepted += 1
+            await RisingEdge(d.clk)
+
+    # -- the in-order checker of both outputs -------------------------------------------------
+    async def check_outputs(self):
+        d, ii, per_seg, depth = self.dut, self.ii, self.per_seg, self.depth
+        exp_seg, exp_tot = self.expected_segments, self.expected_totals
+        while True:
+            await ReadOnly()
+            t = self.cycle
+            if int(d.rst.value):  # the monitor drops what was in flight; reset_in_flight checks the rest
+                await RisingEdge(d.clk)
+                continue
             if int(d.seg__valid.value):
                 got = unpack(self.seg_layout, int(d.seg__payload.value))
                 assert exp_seg, f"cycle {t}: segment beat {got} when none was expected"
@@ -242,14 +279,25 @@ class FitnessTB:
                 e = exp_tot[0]
                 assert t < e["cycle"], f"citizen {e['citizen']}: no total in cycle {e['cycle']}"
             await RisingEdge(d.clk)
-            self.cycle += 1
 
-    _call_sent = 0
-
-    async def check(self, il, ir, citizens, idle=0.0, corrupt=None):
-        await self.load(il, ir)
-        self._call_sent = self.sent
-        await self.run(citizens, idle=idle, corrupt=corrupt)
+    async def run(self, citizens, corrupt=None):
+        """Drive ``citizens`` (pairs of genes and threshold) and wait until every result has been
+        checked. ``corrupt``: (citizen number in this call, segment) whose expected cost is made
+        wrong by one."""
+        citizens = list(citizens)
+        start = self.cycle
+        self.first_of_call, self.corrupt = self.accepted, corrupt
+        idle_cycles = await self.drive(citizens)
+        # each citizen waits at most II cycles for ready after its idle cycles; then the pipeline drains
+        bound = start + idle_cycles + len(citizens) * (self.ii + 2) + self.depth + self.ii + 16
+        while self.expected_segments or self.expected_totals:
+            assert self.cycle <= bound, (f"cycle {self.cycle}: gave up waiting "
+                                         f"({len(self.expected_segments)} segment beats and "
+                                         f"{len(self.expected_totals)} totals missing)")
+            await RisingEdge(self.dut.clk)
+        await ReadOnly()
+        await RisingEdge(self.dut.clk)
+        self.corrupt = None
 
 
 # ---- stimulus -------------------------------------------------------------------------------
@@ -334,7 +382,6 @@ if cocotb:
                 genes.append(np.clip(g, cfg.disp_min, cfg.disp_max))
             genes += list(_random_genes(tb.rng, cfg, 2))
             cits = [(opt, opt_cost), (opt, opt_cost - 1)] + _thresholds(tb.rng, tb, genes)
-            tb._call_sent = tb.sent
             await tb.run(cits)
         assert 0 in tb.goods and 1 in tb.goods, "both good and bad citizens must occur"
 
@@ -352,7 +399,6 @@ if cocotb:
                  (np.arange(cfg.width) % (top + 1), np.zeros(cfg.width, int) + top // 2)]
         for il, ir in lines:
             await tb.load(il, ir)
-            tb._call_sent = tb.sent
             await tb.run(_thresholds(tb.rng, tb, fields))
 
     @cocotb.test(timeout_time=2, timeout_unit="ms")
@@ -372,7 +418,6 @@ if cocotb:
         assert int(segs.max()) >= 1 << (cfg.segment_cost_bits - 1), "segment top bit unused"
         dut._log.info(f"worst case: total {total} (cost_bits {cfg.cost_bits}, max {cfg.max_cost}), "
                       f"largest segment {int(segs.max())} (max {cfg.max_segment_cost})")
-        tb._call_sent = tb.sent
         await tb.run([(genes, total), (genes, total - 1), (genes, (1 << cfg.cost_bits) - 1)] * 2)
 
     @cocotb.test(timeout_time=2, timeout_unit="ms")
@@ -382,7 +427,8 @@ if cocotb:
         await tb.start()
         await tb.load_random()
         genes = _random_genes(tb.rng, tb.cfg, env_json("FITNESS_CITIZENS", 6) * 2)
-        await tb.run(_thresholds(tb.rng, tb, genes), idle=0.5)
+        tb.set_idle_generator(random_gaps(tb.rng, 0.5, 2 * tb.ii))
+        await tb.run(_thresholds(tb.rng, tb, genes))
         assert set(tb.latencies) == {tb.depth}
 
     @cocotb.test(timeout_time=2, timeout_unit="ms")
@@ -397,14 +443,12 @@ if cocotb:
         for _ in range(tb.ii + tb.depth // 2):  # one citizen accepted, the next one half walked
             await RisingEdge(d.clk)
         d.i__valid.value = 0
-        await tb.clock.reset()
+        await tb.reset()
         for j in range(tb.ii + tb.depth + 2):
             await ReadOnly()
             assert int(d.i__ready.value), f"cycle {j} after reset: not ready"
             assert not (int(d.seg__valid.value) or int(d.total__valid.value)), f"output {j} after reset"
             await RisingEdge(d.clk)
-        tb.cycle = 0
-        tb._call_sent = tb.sent
         await tb.run(_thresholds(tb.rng, tb, _random_genes(tb.rng, cfg, 3)))
 
     @cocotb.test(timeout_time=2, timeout_unit="ms", expect_fail=True)
@@ -515,7 +559,6 @@ def test_ports():
 @pytest.mark.parametrize("lanes", [20, 5, 1])
 def test_lint(lanes, request):
     """verilator --lint-only -Wall with the project's waivers."""
-    from common import build_dir
     from sim.hdl import lint, write_verilog
 
     path = write_verilog(Fitness(Config(), lanes=lanes), "fitness", build_dir(request))
