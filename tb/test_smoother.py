@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from common import SIMULATORS, Clocked, checked_scoreboard, env_config, env_seed, pack, run_block, unpack
+from common import SIMULATORS, BlockTB, checked_scoreboard, pack, random_pause, run_block, unpack
 from golden.config import Config
 from golden.smoother import smooth
+from rtl.smoother import Smoother, pixel_layout
 
 # ---- cocotb side ----------------------------------------------------------------------------
 try:
@@ -30,7 +31,8 @@ def _lines(rng, cfg):
 
 
 class _LineMonitor(Monitor if cocotb else object):
-    """Collects each output line (first .. last) and the cycle of every output pixel."""
+    """Collects each output line (first .. last) and the cycle of every output pixel; a reset
+    drops a line cut off in the middle."""
 
     def __init__(self, dut, layout):
         self.dut, self.layout = dut, layout
@@ -41,62 +43,75 @@ class _LineMonitor(Monitor if cocotb else object):
 
     async def _monitor_recv(self):
         line = None
+        cycles = []
         while True:
             await RisingEdge(self.dut.clk)
             await ReadOnly()
             self.cycle += 1
+            if int(self.dut.rst.value):
+                line, cycles = None, []
+                continue
             if not int(self.dut.o__valid.value):
                 continue
             px = unpack(self.layout, int(self.dut.o__payload.value))
-            self.out_cycles.append(self.cycle)
             if px["first"]:
                 assert line is None, "first mark inside a line"
                 line = []
             assert line is not None, "output pixel outside a line"
             line.append(px["pixel"])
+            cycles.append(self.cycle)
             if px["last"]:
+                self.out_cycles += cycles
                 self._recv(tuple(line))
-                line = None
+                line, cycles = None, []
 
 
-async def _drive(dut, tb, layout, lines, rng, idle, mon, in_cycles):
-    for line in lines:
-        for x, p in enumerate(line):
-            while rng.random() < idle:
-                dut.i__valid.value = 0
+class SmootherTB(BlockTB):
+    """Clock, reset, the pixel source (driver :meth:`drive`, idle cycles before each pixel from
+    :attr:`idle`), and the line monitor on the output with its in-order scoreboard against
+    golden.smoother.smooth. :attr:`in_cycles` and the monitor's ``out_cycles`` give the latency."""
+
+    def __init__(self, dut):
+        super().__init__(dut)
+        self.layout = pixel_layout(self.cfg)
+        self.dut.i__valid.value = 0
+        self.monitor = _LineMonitor(dut, self.layout)
+        self.expected = []
+        self.board = checked_scoreboard(dut, "smoothed line")
+        self.board.add_interface(self.monitor, self.expected)
+        self.in_cycles = []
+
+    async def drive(self, lines):
+        """Send every pixel of ``lines`` with its first and last marks."""
+        dut = self.dut
+        for line in lines:
+            for x, p in enumerate(line):
+                for _ in range(next(self.idle)):
+                    dut.i__valid.value = 0
+                    await RisingEdge(dut.clk)
+                dut.i__valid.value = 1
+                dut.i__payload.value = pack(self.layout, pixel=int(p), first=int(x == 0),
+                                            last=int(x == len(line) - 1))
+                self.in_cycles.append(self.monitor.cycle)
                 await RisingEdge(dut.clk)
-            dut.i__valid.value = 1
-            dut.i__payload.value = pack(layout, pixel=int(p), first=int(x == 0), last=int(x == len(line) - 1))
-            in_cycles.append(mon.cycle)
-            await RisingEdge(dut.clk)
-        dut.i__valid.value = 0
-    for _ in range(8):
-        await RisingEdge(dut.clk)
+            dut.i__valid.value = 0
 
-
-async def _run(dut, corrupt=False, idle=0.0):
-    from rtl.smoother import pixel_layout
-
-    cfg = env_config()
-    rng = np.random.default_rng(env_seed())
-    layout = pixel_layout(cfg)
-    tb = Clocked(dut)
-    dut.i__valid.value = 0
-    await tb.reset()
-    lines = _lines(rng, cfg)
-    expected = [tuple(int(v) for v in smooth(np.asarray(line)[None], cfg.pixel_bits)[0]) for line in lines]
-    if corrupt:
-        wrong = list(expected[1])
-        wrong[len(wrong) // 2] ^= 1
-        expected[1] = tuple(wrong)
-    board = checked_scoreboard(dut, "smoothed line")
-    mon = _LineMonitor(dut, layout)
-    board.add_interface(mon, expected)
-    in_cycles = []
-    await _drive(dut, tb, layout, lines, rng, idle, mon, in_cycles)
-    assert board.count == len(lines), f"{board.count} lines came out, {len(lines)} went in"
-    board.result  # noqa: B018 - raises if anything is left or wrong
-    return lines, in_cycles, mon.out_cycles
+    async def run(self, lines, corrupt=False):
+        """Expect each line smoothed (``corrupt``: one bit of one pixel of line 1 wrong), drive them,
+        let the pipeline drain, check that every line came out and matched."""
+        expected = [tuple(int(v) for v in smooth(np.asarray(line)[None], self.cfg.pixel_bits)[0])
+                    for line in lines]
+        if corrupt:
+            wrong = list(expected[1])
+            wrong[len(wrong) // 2] ^= 1
+            expected[1] = tuple(wrong)
+        before = self.board.count
+        self.expected.extend(expected)
+        await self.drive(lines)
+        await self.cycles(8)
+        got = self.board.count - before
+        assert got == len(lines), f"{got} lines came out, {len(lines)} went in"
+        self.board.result  # noqa: B018 - raises if anything is left or wrong
 
 
 if cocotb:
@@ -104,7 +119,11 @@ if cocotb:
     @cocotb.test(timeout_time=20, timeout_unit="ms")
     async def check_back_to_back(dut):
         """Lines of every kind back to back, no idle cycle; latency exactly 3 after pixel x+2."""
-        lines, cin, cout = await _run(dut)
+        tb = SmootherTB(dut)
+        await tb.reset()
+        lines = _lines(tb.rng, tb.cfg)
+        await tb.run(lines)
+        cin, cout = tb.in_cycles, tb.monitor.out_cycles
         k = 0
         base = 0
         for line in lines:
@@ -118,21 +137,19 @@ if cocotb:
     @cocotb.test(timeout_time=20, timeout_unit="ms")
     async def check_idle_cycles(dut):
         """Random idle cycles between pixels (40 % of cycles)."""
-        await _run(dut, idle=0.4)
+        tb = SmootherTB(dut)
+        tb.set_idle_generator(random_pause(tb.rng, 0.4))
+        await tb.reset()
+        await tb.run(_lines(tb.rng, tb.cfg))
 
     @cocotb.test(timeout_time=20, timeout_unit="ms")
     async def check_reset_mid_line(dut):
         """Reset in the middle of a line: nothing of it comes out, the next lines are exact."""
-        from rtl.smoother import pixel_layout
-
-        cfg = env_config()
-        layout = pixel_layout(cfg)
-        tb = Clocked(dut)
-        dut.i__valid.value = 0
+        tb = SmootherTB(dut)
         await tb.reset()
         for x in range(10):
             dut.i__valid.value = 1
-            dut.i__payload.value = pack(layout, pixel=100 + x, first=int(x == 0))
+            dut.i__payload.value = pack(tb.layout, pixel=100 + x, first=int(x == 0))
             await RisingEdge(dut.clk)
         dut.i__valid.value = 0
         await tb.reset()
@@ -140,18 +157,18 @@ if cocotb:
             await ReadOnly()
             assert not int(dut.o__valid.value), "output after reset"
             await RisingEdge(dut.clk)
-        await _run(dut)
+        await tb.run(_lines(tb.rng, tb.cfg))
 
     @cocotb.test(timeout_time=20, timeout_unit="ms", expect_fail=True)
     async def check_scoreboard_fails(dut):
         """A deliberately wrong expectation (one bit of one pixel) must fail the scoreboard."""
-        await _run(dut, corrupt=True)
+        tb = SmootherTB(dut)
+        await tb.reset()
+        await tb.run(_lines(tb.rng, tb.cfg), corrupt=True)
 
 
 # ---- pytest side ----------------------------------------------------------------------------
 @pytest.mark.parametrize("sim", SIMULATORS)
 def test_smoother(sim, request):
-    from rtl.smoother import Smoother
-
     cfg = Config()
     run_block(sim, request, Smoother(cfg), "smoother", "test_smoother", cfg)
