@@ -164,6 +164,7 @@ class BlockTB:
         self.cfg = env_config() if cfg is None else cfg
         self.seed = env_seed()
         self.rng = np.random.default_rng(self.seed)
+        dut._log.info(f"seed {self.seed}")
         self.clock = Clocked(dut)
         self.idle = no_pause()
         self.backpressure = no_pause()

@@ -13,8 +13,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from common import SIMULATORS, Clocked, checked_scoreboard, env_config, env_json, env_seed, run_block, unpack
+from common import SIMULATORS, BlockTB, checked_scoreboard, env_json, run_block, unpack
 from golden.config import Config
+from rtl.gene_bank import GeneBank, citizen_layout
 
 try:
     import cocotb
@@ -62,20 +63,17 @@ class _BankMonitor(Monitor if cocotb else object):
                 self.prev = (int(dut.addr_out.value), inputs)
 
 
-class GeneBankBench:
-    def __init__(self, dut, corrupt=False):
-        from rtl.gene_bank import citizen_layout
+class GeneBankTB(BlockTB):
+    """Clock, reset, the write and read driver (:meth:`cycle`, :meth:`random_cycles`), the cycle
+    monitor and its scoreboard against :class:`GeneBankModel`."""
 
-        self.dut = dut
-        self.cfg = cfg = env_config()
+    def __init__(self, dut, corrupt=False):
+        super().__init__(dut)
+        cfg = self.cfg
         self.depth = int(env_json("GENE_BANK_DEPTH"))
         self.n = cfg.n_genes
-        self.seed = env_seed()
-        self.rng = np.random.default_rng(self.seed)
-        dut._log.info(f"seed {self.seed}")
         self.layout = citizen_layout(cfg)
         self.lo, self.hi = -(1 << (cfg.gene_bits - 1)), (1 << (cfg.gene_bits - 1)) - 1
-        self.clock = Clocked(dut)
         self.idle_inputs()
         self.model = GeneBankModel(self.depth, self.n)
         self.armed = False
@@ -114,7 +112,7 @@ class GeneBankBench:
         """Reset, then read every citizen (left by an earlier test) as the model's start."""
         await FallingEdge(self.dut.clk)
         self.idle_inputs()
-        await self.clock.reset()
+        await self.reset()
         for c in range(self.depth + 1):
             await FallingEdge(self.dut.clk)
             self.dut.c_addr_in.value = min(c, self.depth - 1)
@@ -174,7 +172,7 @@ class GeneBankBench:
 
 
 async def _random(dut, corrupt=False):
-    b = GeneBankBench(dut, corrupt=corrupt)
+    b = GeneBankTB(dut, corrupt=corrupt)
     await b.start()
     await b.random_cycles(1500)
     await b.finish()
@@ -193,7 +191,7 @@ if cocotb:
         """Every citizen written whole, then read back by c_addr_in and by rnd10; a chain of
         single-gene writes to one citizen on consecutive cycles, read in each of them (write-first);
         a masked write read in its own cycle shows new and old genes side by side."""
-        b = GeneBankBench(dut)
+        b = GeneBankTB(dut)
         await b.start()
         ones = np.ones(b.n, dtype=int)
         for c in range(b.depth):
@@ -215,12 +213,12 @@ if cocotb:
     @cocotb.test(timeout_time=10, timeout_unit="ms")
     async def check_reset_mid_work(dut):
         """Reset in the middle of random traffic: the contents stay, the bank works on at once."""
-        b = GeneBankBench(dut)
+        b = GeneBankTB(dut)
         await b.start()
         await b.random_cycles(200)
         await FallingEdge(dut.clk)
         b.idle_inputs()
-        await b.clock.reset()
+        await b.reset()
         await b.random_cycles(200)
         for c in range(b.depth):
             await b.cycle(None, (c, 0, 0))
@@ -235,16 +233,12 @@ if cocotb:
 # ---- pytest side ----------------------------------------------------------------------------
 @pytest.mark.parametrize("sim", SIMULATORS)
 def test_gene_bank(sim, request):
-    from rtl.gene_bank import GeneBank
-
     cfg = Config()
     bank = GeneBank(cfg)
     run_block(sim, request, bank, "gene_bank", "test_gene_bank", cfg, GENE_BANK_DEPTH=bank.depth)
 
 
 def test_gene_bank_refuses_bad_parameters():
-    from rtl.gene_bank import GeneBank
-
     cfg = Config()
     assert GeneBank(cfg).depth == cfg.population and GeneBank(cfg).rams == 4
     assert GeneBank(cfg, depth=16).depth == 16

@@ -20,18 +20,19 @@ import pytest
 
 from common import (
     SIMULATORS,
-    Clocked,
+    BlockTB,
     checked_scoreboard,
-    env_config,
-    env_seed,
     mismatch,
+    no_pause,
     pack,
+    random_pause,
     run_block,
     unpack,
 )
 from golden.config import Config
 from golden.frame import matcher_lines
 from golden.smoother import smooth
+from rtl.smoother import pixel_layout
 
 try:
     import cocotb
@@ -114,24 +115,19 @@ class _ReadMonitor(Monitor if cocotb else object):
             self.prev = (int(dut.i__valid.value), p["pixel"], p["first"], p["last"], *b.sample_addrs())
 
 
-class LineMemoryBench:
+class LineMemoryTB(BlockTB):
     """Clock, reset, the pixel and read-address drivers, the read monitor and its scoreboard."""
 
     def __init__(self, dut, corrupt_model=False):
-        from rtl.smoother import pixel_layout
-
-        self.dut = dut
-        self.cfg = cfg = env_config()
+        super().__init__(dut)
+        cfg = self.cfg
         self.kind = os.environ["LINE_MEMORY"]
         self.lanes = int(os.environ["LINE_MEMORY_LANES"])
-        self.seed = env_seed()
-        self.rng = np.random.default_rng(self.seed)
-        dut._log.info(f"{self.kind} line memory, {self.lanes} lanes, seed {self.seed}")
+        dut._log.info(f"{self.kind} line memory, {self.lanes} lanes")
         self.layout = pixel_layout(cfg)
         self.xb, self.pb = cfg.x_bits, cfg.pixel_bits
         self.n_addr = self.lanes if self.kind == "left" else 1
         self.words = cfg.width // self.lanes
-        self.clock = Clocked(dut)
         self.idle_inputs()
         self.drive_addrs([0] * self.n_addr)
         self.model = LineMemoryModel(cfg, self.kind, self.lanes)
@@ -236,13 +232,14 @@ class LineMemoryBench:
         self.board.result  # noqa: B018 - raises on recorded errors
 
 
-def line_events(line, rng=None, idle=0.0):
-    """The input events of one line (smoother output: first on pixel 0, last on the final one)."""
+def line_events(line, idle=None):
+    """The input events of one line (smoother output: first on pixel 0, last on the final one),
+    with ``next(idle)`` idle cycles (None events) before each pixel (``idle`` None: back to back)."""
+    idle = no_pause() if idle is None else idle
     ev = []
     n = len(line)
     for x, p in enumerate(line):
-        while rng is not None and rng.random() < idle:
-            ev.append(None)
+        ev += [None] * next(idle)
         ev.append((int(p), x == 0, x == n - 1))
     return ev
 
@@ -261,11 +258,11 @@ def camera_lines(rng, cfg: Config):
 
 
 async def _lines(dut, corrupt_model=False, corrupt_line=False):
-    b = LineMemoryBench(dut, corrupt_model=corrupt_model)
+    b = LineMemoryTB(dut, corrupt_model=corrupt_model)
     await b.start()
     for n, cam in enumerate(camera_lines(b.rng, b.cfg)):
         pixels = smooth(cam[None], b.cfg.pixel_bits)[0]
-        events = line_events(pixels, b.rng, (0.0, 0.3)[n % 2])
+        events = line_events(pixels, random_pause(b.rng, (0.0, 0.3)[n % 2]))
         if n % 3 != 2:  # every third line follows the previous one back to back
             events = [None] * 2 + events
         await b.run(events)
@@ -291,7 +288,7 @@ if cocotb:
     async def check_written_pulse(dut):
         """written: one cycle, right after the last pixel; a read issued in that cycle sees the new
         line at both of its ends."""
-        b = LineMemoryBench(dut)
+        b = LineMemoryTB(dut)
         await b.start()
         cfg, w = b.cfg, b.cfg.width
         cam = b.rng.integers(0, cfg.max_pixel + 1, w)
@@ -316,7 +313,7 @@ if cocotb:
     async def check_malformed_lines(dut):
         """Pixels before any first are dropped; a line of W + 5 pixels writes only W of them (no
         wrap) and still pulses written; a short line leaves the rest of the previous line."""
-        b = LineMemoryBench(dut)
+        b = LineMemoryTB(dut)
         before = await b.start()
         cfg, w = b.cfg, b.cfg.width
         await b.run([(77, 0, 0), (78, 0, 1)] + [None] * 3)
@@ -339,7 +336,7 @@ if cocotb:
     async def check_reset_mid_line(dut):
         """Reset in the middle of a line: what was written stays, the rest of that line (no first)
         is dropped, and the next line is written whole."""
-        b = LineMemoryBench(dut)
+        b = LineMemoryTB(dut)
         before = await b.start()
         cfg, w = b.cfg, b.cfg.width
         cam = [b.rng.integers(0, cfg.max_pixel + 1, w) for _ in range(2)]
@@ -352,7 +349,7 @@ if cocotb:
         exp[w - 300:] = pixels[:300][::-1]
         msg = mismatch("after a reset mid-line", await b.read_line(), exp)
         assert msg is None, msg
-        await b.run(line_events(smooth(cam[1][None], cfg.pixel_bits)[0], b.rng, 0.2))
+        await b.run(line_events(smooth(cam[1][None], cfg.pixel_bits)[0], random_pause(b.rng, 0.2)))
         msg = mismatch("line after reset", await b.read_line(), golden_row(cam[1], cfg, b.kind))
         assert msg is None, msg
         b.finish()

@@ -14,9 +14,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from common import SIMULATORS, Clocked, checked_scoreboard, env_config, env_seed, run_block
+from common import SIMULATORS, BlockTB, checked_scoreboard, run_block
 from golden.config import Config
 from golden.rng import RND10, RND32, RND100, RND256, Registers, Streams, byte_stream, transform
+from rtl.rng import REGISTER_NAMES, RandomSource
 
 try:
     import cocotb
@@ -77,8 +78,6 @@ class _DrawMonitor(Monitor if cocotb else object):
     draws (kind, value) taken at the coming edge, and the FIFO status invariants."""
 
     def __init__(self, dut, cfg: Config):
-        from rtl.rng import REGISTER_NAMES
-
         self.dut, self.cfg = dut, cfg
         self.name = "random registers"
         self.regs = [(getattr(dut, f"{n}__valid"), getattr(dut, f"{n}__value"), getattr(dut, f"{n}__take"))
@@ -129,18 +128,11 @@ class _DrawMonitor(Monitor if cocotb else object):
                     self._recv((k, int(x.value)))
 
 
-class RngBench:
+class RngTB(BlockTB):
     """Clock, reset, the host and GA drivers, the draw monitor and its scoreboard."""
 
     def __init__(self, dut):
-        from rtl.rng import REGISTER_NAMES
-
-        self.dut = dut
-        self.cfg = env_config()
-        self.seed = env_seed()
-        self.rng = np.random.default_rng(self.seed)
-        dut._log.info(f"seed {self.seed}")
-        self.clock = Clocked(dut)
+        super().__init__(dut)
         self.valid = [getattr(dut, f"{n}__valid") for n in REGISTER_NAMES]
         self.take = [getattr(dut, f"{n}__take") for n in REGISTER_NAMES]
         self.idle_inputs()
@@ -223,7 +215,7 @@ def _stream(rng, n: int) -> np.ndarray:
 
 
 async def _lines(dut, corrupt=False):
-    b = RngBench(dut)
+    b = RngTB(dut)
     await b.reset()
     for line in range(3):
         n = int(b.rng.integers(100, 700))
@@ -252,7 +244,7 @@ if cocotb:
     async def check_directed_bytes(dut):
         """Bytes 0, 255 and both sides of every step of the Rnd100/Rnd32/Rnd10 tables, through each
         register: after a flush every byte from the fifth on goes to the one register drawn."""
-        b = RngBench(dut)
+        b = RngTB(dut)
         await b.reset()
         cfg = b.cfg
         steps = sorted({min(255, max(0, -(-(j << 8) // k) + d)) for k in (100, cfg.n_genes, cfg.population)
@@ -272,7 +264,7 @@ if cocotb:
     async def check_latency_throughput(dut):
         """Write-to-valid latency 3; then, with bytes in the FIFO, one take every cycle (100 of the
         same register, then 100 round robin) without a single stall."""
-        b = RngBench(dut)
+        b = RngTB(dut)
         await b.reset()
         await FallingEdge(dut.clk)
         dut.i__valid.value, dut.i__payload.value = 1, 200
@@ -300,7 +292,7 @@ if cocotb:
     async def check_empty_stalls(dut):
         """Six bytes serve exactly the six draws the golden model allows; then every register
         stays invalid for 100 cycles (no stale or invented number); later bytes resume the plan."""
-        b = RngBench(dut)
+        b = RngTB(dut)
         await b.reset()
         data = np.array([0, 255, 37, 200, 99, 1], dtype=np.uint8)
         more = _stream(b.rng, 60)
@@ -324,7 +316,7 @@ if cocotb:
     async def check_full(dut):
         """Fill until ready drops (fifo_depth bytes plus the four registers): full, no byte taken
         while full; then drain with a random plan, every draw golden."""
-        b = RngBench(dut)
+        b = RngTB(dut)
         await b.reset()
         cfg = b.cfg
         data = _stream(b.rng, cfg.fifo_depth + 4 + 1)
@@ -347,7 +339,7 @@ if cocotb:
     async def check_flush_mid_line(dut):
         """Flush in the middle of a line (with a byte offered and a take in the flush cycle, both
         ignored): the next line starts from its own first four bytes, as the golden model does."""
-        b = RngBench(dut)
+        b = RngTB(dut)
         await b.reset()
         for cut in (0, 3, 50):  # flush before, during and after the registers' first loads
             a, c = _stream(b.rng, 200), _stream(b.rng, 150)
@@ -365,7 +357,7 @@ if cocotb:
     async def check_reset_mid_line(dut):
         """Reset in the middle of a line, registers full and bytes in the FIFO: afterwards the next
         line starts from its own first four bytes, as after a flush."""
-        b = RngBench(dut)
+        b = RngTB(dut)
         await b.reset()
         a, c = _stream(b.rng, 300), _stream(b.rng, 300)
         plan_a, plan_c = random_plan(b.rng, 300), random_plan(b.rng, 320)
@@ -386,14 +378,10 @@ if cocotb:
 # ---- pytest side ----------------------------------------------------------------------------
 @pytest.mark.parametrize("sim", SIMULATORS)
 def test_rng(sim, request):
-    from rtl.rng import RandomSource
-
     cfg = Config()
     run_block(sim, request, RandomSource(cfg), "random_source", "test_rng", cfg)
 
 
 def test_rng_refuses_bad_parameters():
-    from rtl.rng import RandomSource
-
     with pytest.raises(TypeError, match=r"^cfg must be a golden.config.Config, not 'paper'$"):
         RandomSource("paper")
