@@ -1,0 +1,121 @@
+"""The simulation plumbing (sim/hdl.py): SimSettings, the model cache and its key, run folders of their
+own, and a process environment left as it was. A tiny counter on Icarus (builds in a second).
+
+The counter's Verilog carries a fresh token per pytest run, so the first build of each test is a real
+one and the cache is exercised, not just found full.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import threading
+import uuid
+
+import pytest
+
+from sim.hdl import MODEL_DONE, MODELS, RUNS, SimSettings, build, model_key, run_cocotb
+
+try:
+    import cocotb
+    from cocotb.clock import Clock
+    from cocotb.triggers import ReadOnly, RisingEdge
+except ImportError:  # pragma: no cover - the host side needs no simulator
+    cocotb = None
+
+COUNTER = """module counter #(parameter STEP = 1) (input clk, input rst, output reg [7:0] q);
+  // token {token}
+  always @(posedge clk) q <= rst ? 8'd0 : q + STEP;
+endmodule
+"""
+
+if cocotb:
+
+    @cocotb.test()
+    async def check_counter(dut):
+        """The counter steps by STEP (given as SETTINGS_STEP) every cycle after reset."""
+        step = int(os.environ["SETTINGS_STEP"])
+        Clock(dut.clk, 10, unit="ns").start()
+        dut.rst.value = 1
+        await RisingEdge(dut.clk)
+        await RisingEdge(dut.clk)
+        dut.rst.value = 0
+        for k in range(1, 6):
+            await RisingEdge(dut.clk)
+            await ReadOnly()
+            assert int(dut.q.value) == (k * step) & 0xFF, f"cycle {k}: q {int(dut.q.value)}"
+
+
+def _source(tmp_path, token):
+    path = tmp_path / "counter.v"
+    path.write_text(COUNTER.format(token=token))
+    return path
+
+
+def test_settings_normalised_and_checked():
+    s = SimSettings("icarus", "counter", waves=False, parameters={"B": 2, "A": 1}, plusargs=["+x"])
+    assert s.parameters == (("A", 1), ("B", 2)) and s.plusargs == ("+x",)
+    same = SimSettings("icarus", "counter", waves=False, parameters=[("B", 2), ("A", 1)], plusargs=("+x",))
+    assert s == same
+    with pytest.raises(ValueError, match=r"^unknown simulator 'modelsim'; choose verilator or icarus$"):
+        SimSettings("modelsim", "counter")
+
+
+def test_key_follows_every_input():
+    files = [("counter.v", COUNTER.format(token=0))]
+    base = SimSettings("icarus", "counter", waves=False)
+    key = model_key(base, files)
+    assert key == model_key(SimSettings("icarus", "counter", waves=False), list(files))
+    assert key == model_key(SimSettings("icarus", "counter", waves=False, plusargs=["+a"]), files), \
+        "plusargs reach the run only"
+    others = [model_key(SimSettings("verilator", "counter", waves=False), files),
+              model_key(SimSettings("icarus", "other", waves=False), files),
+              model_key(SimSettings("icarus", "counter", waves=False, parameters={"STEP": 2}), files),
+              model_key(SimSettings("icarus", "counter", waves=True), files),
+              model_key(base, [("counter.v", COUNTER.format(token=1))]),
+              model_key(SimSettings("verilator", "counter", waves=False, build_args=["--timing"]), files)]
+    assert len({key, *others}) == len(others) + 1
+
+
+def test_build_once_run_apart(tmp_path):
+    """Built once, reused by the second run; each run in its own folder, removed after passing; the
+    process's environment and sys.path untouched."""
+    src = _source(tmp_path, uuid.uuid4().hex)
+    settings = SimSettings("icarus", "counter", waves=False, parameters={"STEP": 3})
+    env_before, path_before = dict(os.environ), list(sys.path)
+    first = run_cocotb(settings, "test_sim_settings", sources=[src], env={"SETTINGS_STEP": 3})
+    second = run_cocotb(settings, "test_sim_settings", sources=[src], env={"SETTINGS_STEP": 3})
+    assert dict(os.environ) == env_before and sys.path == path_before
+    assert not first.model.reused and second.model.reused and second.model.build_s == 0
+    assert first.model.folder == second.model.folder and first.model.folder.parent == MODELS
+    assert (first.model.folder / MODEL_DONE).exists()
+    assert first.folder != second.folder and first.folder.parent == RUNS
+    assert not first.folder.exists() and not second.folder.exists()
+    assert first.tests == second.tests == 1
+    with pytest.raises(AssertionError, match=r"1 of 1 cocotb tests failed"):
+        run_cocotb(settings, "test_sim_settings", sources=[src], env={"SETTINGS_STEP": 2})
+
+
+def test_concurrent_builds_share_nothing(tmp_path):
+    """Two simultaneous builds of one new model: both succeed, one cache folder, no temporary left."""
+    token = uuid.uuid4().hex
+    src = _source(tmp_path, token)
+    settings = SimSettings("icarus", "counter", waves=False)
+    models, errors = [], []
+
+    def one():
+        try:
+            models.append(build(settings, sources=[src]))
+        except Exception as exc:  # noqa: BLE001 - reported below
+            errors.append(exc)
+
+    threads = [threading.Thread(target=one) for _ in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors, errors
+    assert models[0].folder == models[1].folder and (models[0].folder / MODEL_DONE).exists()
+    assert not [p for p in MODELS.iterdir() if p.name.startswith(f".{models[0].folder.name}-")]
+    run = models[0].run("test_sim_settings", env={"SETTINGS_STEP": 1})
+    assert run.tests == 1
