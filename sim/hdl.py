@@ -357,6 +357,8 @@ def build(settings: SimSettings, component=None, sources=()) -> Model:
             _runner(settings).build(sources=paths, hdl_toplevel=settings.toplevel, build_dir=tmp, always=True,
                                     timescale=TIMESCALE, waves=settings.waves, build_args=args,
                                     parameters=dict(settings.parameters), log_file=tmp / "build.log")
+        except SimulatorMissing:
+            raise
         except RuntimeError as exc:
             keep = BUILD / "failed" / folder.name
             shutil.rmtree(keep, ignore_errors=True)

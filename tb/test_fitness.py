@@ -2,11 +2,12 @@
 
 The DUT is :class:`FitnessHarness`: the Fitness module with plain Amaranth memories behind its Left
 (``lanes`` read ports) and Right (one word-wide read port) signatures, and a load port writing
-``lanes`` pixels of both lines per cycle. A cocotb coroutine drives citizens (back to back or with
-idle cycles), loads lines between bursts, and checks in order every segment beat and every total
-against the golden model, including the cycle it arrives in: segment i of a citizen accepted in
-cycle t in cycle t + (i + 1) * P - 1 + depth, its total in t + II - 1 + depth, and ``ready`` low for
-exactly II - 1 cycles after an acceptance.
+``lanes`` pixels of both lines per cycle. :class:`FitnessTB` loads lines between bursts; its driver
+offers citizens (back to back, or with idle cycles from an idle generator), its input monitor checks
+``ready`` and turns each accepted citizen into expectations, and its checker compares in order every
+segment beat and every total with the golden model, including the cycle it arrives in: segment i of
+a citizen accepted in cycle t in cycle t + (i + 1) * P - 1 + depth, its total in t + II - 1 + depth,
+and ``ready`` low for exactly II - 1 cycles after an acceptance.
 """
 
 from __future__ import annotations
@@ -113,7 +114,7 @@ class FitnessTB(BlockTB):
         self.tot_layout = total_layout(cfg, self.tag_bits)
         self.load_layout = load_layout(cfg, self.lanes)
         self.tag_mask = (1 << self.tag_bits) - 1
-        self.cycle = 0            # cycles since start()
+        self.cycle = 0            # cycles since start(), counted by the input monitor
         self.accepted = 0         # citizens accepted so far (a driven tag is this count mod 2**tag_bits)
         self.first_of_call = 0    # number of the first citizen of the current run()
         self.corrupt = None       # (citizen number in the run, segment) expected one too high
@@ -134,14 +135,8 @@ class FitnessTB(BlockTB):
         d.load__payload.value = 0
         await self.reset()
         await RisingEdge(d.clk)
-        cocotb.start_soon(self._count_cycles())
         cocotb.start_soon(self.monitor_input())
         cocotb.start_soon(self.check_outputs())
-
-    async def _count_cycles(self):
-        while True:
-            await RisingEdge(self.dut.clk)
-            self.cycle += 1
 
     async def load(self, il, ir):
         """Write both lines, ``lanes`` pixels a cycle, through the harness load port."""
@@ -212,6 +207,7 @@ class FitnessTB(BlockTB):
                 self.expected_segments.clear()
                 self.expected_totals.clear()
                 await RisingEdge(d.clk)
+                self.cycle += 1
                 continue
             ready, valid = int(d.i__ready.value), int(d.i__valid.value)
             want_ready = last_accept is None or t >= last_accept + ii
@@ -239,6 +235,7 @@ class FitnessTB(BlockTB):
                 last_accept, offered_at = t, None
                 self.accepted += 1
             await RisingEdge(d.clk)
+            self.cycle += 1  # the cycle count, read by everyone in the ReadOnly phase
 
     # -- the in-order checker of both outputs -------------------------------------------------
     async def check_outputs(self):
