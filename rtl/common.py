@@ -2,13 +2,19 @@
 
 from __future__ import annotations
 
-from amaranth.hdl import unsigned
+from amaranth.hdl import signed, unsigned
 from amaranth.lib import data, wiring
 from amaranth.lib.wiring import In, Out
 
 from golden.config import Config
 
-__all__ = ["strobe", "lane_read", "word_read"]
+__all__ = ["citizen_layout", "strobe", "lane_read", "word_read"]
+
+
+def citizen_layout(cfg: Config) -> data.ArrayLayout:
+    """One citizen: ``n_genes`` signed genes of ``gene_bits`` (disparities at the control points),
+    gene 0 in the lowest bits, as the gene bank stores them and the operators exchange them."""
+    return data.ArrayLayout(signed(cfg.gene_bits), cfg.n_genes)
 
 
 def strobe(payload) -> wiring.Signature:

@@ -14,20 +14,18 @@ from amaranth.lib.wiring import In, Out
 from golden.config import Config
 from golden.spline import round_table
 
-from .common import lane_read, strobe, word_read
+from .common import citizen_layout, lane_read, strobe, word_read
 
-__all__ = ["citizen_layout", "segment_layout", "total_layout", "supported_lanes", "min_depth", "Fitness"]
+__all__ = ["tagged_citizen_layout", "segment_layout", "total_layout", "supported_lanes", "min_depth",
+           "lane_tables", "Fitness"]
 
 #: Adder-tree levels between two pipeline registers (two carry chains in series per stage).
 TREE_LEVELS_PER_STAGE = 2
 
 
-def citizen_layout(cfg: Config, tag_bits: int) -> data.StructLayout:
+def tagged_citizen_layout(cfg: Config, tag_bits: int) -> data.StructLayout:
     """One citizen as the gene bank delivers it: all genes at once, and a tag naming it."""
-    return data.StructLayout({
-        "genes": data.ArrayLayout(signed(cfg.gene_bits), cfg.n_genes),
-        "tag": unsigned(tag_bits),
-    })
+    return data.StructLayout({"genes": citizen_layout(cfg), "tag": unsigned(tag_bits)})
 
 
 def segment_layout(cfg: Config, tag_bits: int) -> data.StructLayout:
@@ -75,7 +73,7 @@ def min_depth(cfg: Config, lanes: int) -> int:
     return sum(_stages(cfg, lanes).values())
 
 
-def _lane_tables(cfg: Config, lanes: int):
+def lane_tables(cfg: Config, lanes: int):
     """Contents of the lane table ROM, indexed by ``(phase, D mod 2**dbits)``.
 
     Entry ``t[k]`` = k + q_r(D) with r = phase x lanes + k, so that ``Y = (x0 + d_i) + t[k]`` for
@@ -131,7 +129,7 @@ class Fitness(wiring.Component):
 
     Members
     -------
-    i : In(stream.Signature(citizen_layout))
+    i : In(stream.Signature(tagged_citizen_layout))
         Citizens. ``ready`` is a register, high whenever no citizen is being walked: a citizen
         accepted in cycle t occupies the input until t + II - 1 and the next one can be accepted in
         t + II, so citizens go back to back with initiation interval II. Any number of idle cycles
@@ -177,7 +175,7 @@ class Fitness(wiring.Component):
             raise ValueError(f"tag_bits must be a positive integer, not {tag_bits!r}")
         self._cfg, self._lanes, self._depth, self._tag_bits = cfg, lanes, depth, tag_bits
         super().__init__({
-            "i": In(stream.Signature(citizen_layout(cfg, tag_bits))),
+            "i": In(stream.Signature(tagged_citizen_layout(cfg, tag_bits))),
             "threshold": In(unsigned(cfg.cost_bits)),
             "left": Out(lane_read(cfg, lanes)),
             "right": Out(word_read(cfg, lanes)),
@@ -257,7 +255,7 @@ class Fitness(wiring.Component):
         phase = Signal(range(per_seg)) if per_seg > 1 else Const(0, 1)
         seg = Signal(range(n))
         x0 = Signal(range(w))
-        genes = Signal(data.ArrayLayout(signed(cfg.gene_bits), n), reset_less=True)
+        genes = Signal(citizen_layout(cfg), reset_less=True)
         tag = Signal(self._tag_bits, reset_less=True)
         thr = Signal(cfg.cost_bits, reset_less=True)
 
@@ -298,7 +296,7 @@ class Fitness(wiring.Component):
             ctrl0.seg.eq(cur_seg), ctrl0.block.eq(cur_block), ctrl0.tag.eq(cur_tag), ctrl0.thr.eq(cur_thr),
         ]
 
-        dbits, t_table, pen_table = _lane_tables(cfg, lanes)
+        dbits, t_table, pen_table = lane_tables(cfg, lanes)
         big_r = cfg.disp_levels - 1
         t_bits = _signed_bits(-big_r, lanes - 1 + big_r)
         pen_bits = max(1, int(pen_table.max()).bit_length())
@@ -312,7 +310,7 @@ class Fitness(wiring.Component):
         m.d.comb += [diff_d.eq(d1 - d0),
                      rom_rd.addr.eq(Cat(diff_d[:dbits], cur_phase if per_seg > 1 else Cat()))]
 
-        pos_bits = _signed_bits(min(0, cfg.disp_min), w - 1 + max(0, cfg.disp_max) + lanes)
+        pos_bits = cfg.position_bits  # Y = x + d(x) with d(x) in the disparity limit
         base = Signal(signed(pos_bits), reset_less=True)  # x0 + d_i; Y of lane k = base + t[k]
         m.d.sync += base.eq(cur_x0 + d0)
         v, c = stage_regs(issue, ctrl0, "s1")

@@ -2,24 +2,21 @@
 
 from __future__ import annotations
 
-from amaranth.hdl import Module, Mux, signed, unsigned
-from amaranth.lib import data, memory, wiring
+from amaranth.hdl import Module, Mux, unsigned
+from amaranth.lib import memory, wiring
 from amaranth.lib.wiring import In, Out
 
 from golden.config import Config
 
-__all__ = ["GENES_PER_RAM", "citizen_layout", "GeneBank"]
+from .common import citizen_layout
+
+__all__ = ["GENES_PER_RAM", "GeneBank"]
 
 #: Genes per block RAM word: "four parallel block RAMs of 8 genes x 8 bits" (section 3.3).
 GENES_PER_RAM = 8
 
 # Yosys would put a memory of ten words in LUT RAM by its own cost estimate; the paper uses block RAM.
 _BLOCK_RAM = {"ram_style": "block"}
-
-
-def citizen_layout(cfg: Config) -> data.ArrayLayout:
-    """One citizen: ``n_genes`` signed genes of ``gene_bits`` (disparities at the control points)."""
-    return data.ArrayLayout(signed(cfg.gene_bits), cfg.n_genes)
 
 
 class GeneBank(wiring.Component):

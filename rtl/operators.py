@@ -8,18 +8,15 @@ Rnd256 byte, built from the same golden function, so the tables cannot drift apa
 from __future__ import annotations
 
 from amaranth.hdl import Array, Const, Module, Mux, Signal, signed, unsigned
-from amaranth.lib import data, wiring
+from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
 
 from golden.config import Config
 from golden.ga import create_table, mutate_table, step_table
 
-__all__ = ["citizen_layout", "rnd_port", "CreateGene", "Crossover", "Mutation"]
+from .common import citizen_layout
 
-
-def citizen_layout(cfg: Config) -> data.ArrayLayout:
-    """All genes of one citizen, gene 0 in the lowest bits (as the gene bank stores them)."""
-    return data.ArrayLayout(signed(cfg.gene_bits), cfg.n_genes)
+__all__ = ["rnd_port", "CreateGene", "Crossover", "Mutation"]
 
 
 def rnd_port(width: int = 8) -> wiring.Signature:

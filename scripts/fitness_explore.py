@@ -84,9 +84,9 @@ class TableLogic(wiring.Component):
     of the block-RAM ROM): t[k] and the block penalty from (phase, D)."""
 
     def __init__(self, cfg: Config, lanes: int):
-        from rtl.fitness import _lane_tables
+        from rtl.fitness import lane_tables
 
-        self._dbits, self._t, self._pen = _lane_tables(cfg, lanes)
+        self._dbits, self._t, self._pen = lane_tables(cfg, lanes)
         self._cfg, self._lanes = cfg, lanes
         tw = max(int(abs(self._t).max()).bit_length() + 1, 2)
         self._tw = tw

@@ -24,7 +24,7 @@ from amaranth.lib.wiring import In, Out
 from common import SIMULATORS, Clocked, env_config, env_json, env_seed, pack, run_block, unpack
 from golden.config import Config
 from rtl.common import strobe
-from rtl.fitness import Fitness, citizen_layout, min_depth, segment_layout, total_layout
+from rtl.fitness import Fitness, min_depth, segment_layout, tagged_citizen_layout, total_layout
 
 # ---- the harness ----------------------------------------------------------------------------
 
@@ -45,7 +45,7 @@ class FitnessHarness(wiring.Component):
         self.fitness = Fitness(cfg, lanes=lanes, depth=depth, tag_bits=tag_bits)
         self._cfg, self._lanes = cfg, lanes
         super().__init__({
-            "i": In(stream.Signature(citizen_layout(cfg, tag_bits))),
+            "i": In(stream.Signature(tagged_citizen_layout(cfg, tag_bits))),
             "threshold": In(unsigned(cfg.cost_bits)),
             "seg": Out(strobe(segment_layout(cfg, tag_bits))),
             "total": Out(strobe(total_layout(cfg, tag_bits))),
@@ -103,7 +103,7 @@ class FitnessTB:
         self.ii = cfg.width // self.lanes
         self.per_seg = cfg.spacing // self.lanes
         self.rng = np.random.default_rng(env_seed())
-        self.cit_layout = citizen_layout(cfg, self.tag_bits)
+        self.cit_layout = tagged_citizen_layout(cfg, self.tag_bits)
         self.seg_layout = segment_layout(cfg, self.tag_bits)
         self.tot_layout = total_layout(cfg, self.tag_bits)
         self.load_layout = load_layout(cfg, self.lanes)

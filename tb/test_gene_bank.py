@@ -64,7 +64,7 @@ class _BankMonitor(Monitor if cocotb else object):
 
 class GeneBankBench:
     def __init__(self, dut, corrupt=False):
-        from rtl.gene_bank import citizen_layout
+        from rtl.common import citizen_layout
 
         self.dut = dut
         self.cfg = cfg = env_config()

@@ -33,9 +33,8 @@ except ImportError:  # pragma: no cover
 
 
 def harness(cfg: Config, banks: int = 1):
-    from rtl.common import strobe
+    from rtl.common import citizen_layout, strobe
     from rtl.line_engine import LineEngine, disparity_layout
-    from rtl.operators import citizen_layout
     from rtl.smoother import pixel_layout
     from sim.host_model import HostRandom
 

@@ -1,0 +1,241 @@
+"""The segment GA in the scan-line engine; golden model :func:`golden.ga.match_lines` with
+``algorithm="segment"``."""
+
+from __future__ import annotations
+
+import enum
+
+from amaranth.hdl import Array, Cat, Const, Module, Mux, Signal, signed
+
+from golden.config import Config
+
+from .common import citizen_layout
+from .engine_datapath import FIRST_STEP, CreateStep, EngineDatapath, sweep_levels
+from .operators import Mutation
+
+__all__ = ["UpdateStep", "sum_tree", "SegmentGA"]
+
+
+class UpdateStep(enum.IntEnum):
+    """Cycles of UPDATE, counted in a register of their own: TAKE, then ``stages`` cycles of the
+    elite's cost through the sum tree from SUM on; the state ends at ``SUM + stages``."""
+
+    TAKE = 0  #: the elite takes the winning active genes and their segment costs
+    SUM = 1   #: the first cycle of the sum tree
+
+
+def sum_tree(m: Module, values: list, width: int, name: str) -> tuple[Signal, int]:
+    """Sum of ``values`` through registered stages of four-input adders; (sum, stages)."""
+    stage = 0
+    while len(values) > 1:
+        nxt = []
+        for k in range(0, len(values), 4):
+            s = Signal(width, name=f"{name}_s{stage}_{k // 4}")
+            acc = values[k]
+            for v in values[k + 1:k + 4]:
+                acc = acc + v
+            m.d.sync += s.eq(acc)
+            nxt.append(s)
+        values = nxt
+        stage += 1
+    if stage == 0:
+        s = Signal(width, name=f"{name}_s0")
+        m.d.sync += s.eq(values[0])
+        return s, 1
+    return values[0], stage
+
+
+class SegmentGA:
+    """The segment GA over the engine's shared datapath: SWEEP (or BASECREATE), BASE, then per
+    generation MUTANTS/WAIT and UPDATE, until the cost is below the stop threshold, the last
+    generation or a stall.
+
+    Not a component of its own: :meth:`elaborate_into` adds the mutation operator (``mut``) and the
+    logic of the segment states to the engine's module, so the engine's Verilog has no extra level of
+    hierarchy (a submodule would add one and change the Verilog).
+
+    SWEEP sends one constant citizen per disparity level through the fitness module and keeps per
+    gene the level of lowest local cost (the block match); without the sweep a create-gene citizen
+    stands in for it. BASE evaluates the elite (the block match, or the previous line's best when
+    ``seeded``). Each generation builds population - 1 mutants of the elite, each stepping the genes
+    of one parity by a Rnd256 step, back to back into the fitness module; the segment costs come
+    back one beat per segment and every active gene takes the best candidate (the elite wins ties).
+    UPDATE then sums the elite's segment costs through a registered tree of four-input adders.
+
+    Latency: measured on the motorcycle pair at 640 pixels, 20 lanes, about 5,300 cycles per line
+    (median, 10 generations; README). The line's result is the elite in ``best``. Throughput: one
+    line at a time; the elite survives ``start`` as the next line's seed. Reset: synchronous; the
+    stall counter and the UPDATE counter return to 0 in IDLE, the candidates are set from the elite
+    before every generation, the block-match registers by the first sweep level.
+    """
+
+    def __init__(self, cfg: Config):
+        if cfg.algorithm != "segment":
+            raise ValueError(f"SegmentGA needs algorithm 'segment', not {cfg.algorithm!r}")
+        self.cfg = cfg
+
+    def elaborate_into(self, m: Module, d: EngineDatapath) -> None:
+        """Add the segment GA to ``m``; the line's result is the elite in ``d.best``."""
+        cfg = self.cfg
+        st, cond = d.state, d.cond
+        bank, fit, create, rng = d.bank, d.fit, d.create, d.rng
+        p_count, n = cfg.population, cfg.n_genes
+        seg_w = cfg.segment_cost_bits
+        loc_w = seg_w + 1
+        gene = signed(cfg.gene_bits)
+        levels = sweep_levels(cfg)
+        m.submodules.mut = mut = Mutation(cfg)
+        elite = d.best  # the line's result; it survives into the next line as its seed
+        matched = Signal(citizen_layout(cfg))  # the block match (or a create-gene citizen)
+        sb = Array(Signal(seg_w, name=f"sb{i}") for i in range(n))  # the elite's segment costs
+        bm_loc = Array(Signal(loc_w, name=f"bm_loc{i}") for i in range(n))
+        c_loc = Array(Signal(loc_w, name=f"c_loc{i}") for i in range(n))  # per-gene candidates
+        c_val = Array(Signal(gene, name=f"c_val{i}") for i in range(n))
+        c_sp = Array(Signal(seg_w, name=f"c_sp{i}") for i in range(n))
+        c_sc = Array(Signal(seg_w, name=f"c_sc{i}") for i in range(n))
+        parity = d.gen[0]
+        from_match = d.seeded & (d.gen < 2)
+        active = [list(range(par, n, 2)) for par in (0, 1)]
+
+        # ---- issue side: sweep citizens, the elite, the mutants ----
+        level = Signal(gene)
+        m.d.comb += level.eq(cfg.disp_min + d.issued * cfg.sweep_step)
+        with m.If(st.SWEEP):
+            m.d.comb += [d.fit_genes.eq(Cat(*([level] * n))), d.fit_tag.eq(d.issued),
+                         d.fit_valid.eq(d.issued < levels)]
+        with m.If(st.BASE):
+            m.d.comb += [d.fit_genes.eq(elite), d.fit_tag.eq(0), d.fit_valid.eq(d.issued == 0)]
+        with m.If((st.SWEEP | st.BASE | st.MUTANTS) & d.accept):
+            m.d.sync += d.issued.eq(d.issued + 1)
+
+        # BASECREATE: without the sweep a create-gene citizen stands in for the block match
+        m.d.comb += create.start.eq(st.BASECREATE & (d.step == CreateStep.START))
+        with m.If(st.BASECREATE & (d.step == CreateStep.START)):
+            m.d.sync += d.step.eq(CreateStep.WAIT)
+        m.d.comb += cond.created.eq(st.BASECREATE & create.o.valid)
+        with m.If(st.BASECREATE & create.o.valid):
+            m.d.sync += [matched.eq(create.o.payload), d.step.eq(FIRST_STEP), d.issued.eq(0),
+                         d.collected.eq(0)]
+            with m.If(~d.seeded):
+                m.d.sync += elite.eq(create.o.payload)
+
+        # MUTANTS: the builder copies the elite and steps its active genes, one Rnd256 per gene,
+        # in gene order; in generations 0 and 1 of a seeded line mutant 0 takes the block match's
+        word = Signal(citizen_layout(cfg))
+        ready = Signal()   # word holds a complete mutant
+        fresh = Signal()   # word must be started from the elite
+        bptr = Signal(range(len(active[0])))  # wraps after the last active gene
+        cur = Signal(range(n))
+        table = [Array(Const(g, range(n)) for g in active[par]) for par in (0, 1)]
+        m.d.comb += cur.eq(Mux(parity, table[1][bptr], table[0][bptr]))
+        n_active = Mux(parity, len(active[1]), len(active[0]))
+        m.d.comb += [mut.gene.eq(elite[cur]), mut.step_raw.eq(rng.rnd256.value)]
+        building = st.MUTANTS & (d.issued < p_count - 1)
+        with m.If(building & fresh):
+            m.d.sync += [fresh.eq(0), bptr.eq(0)]
+            with m.If(from_match & (d.issued == 0)):
+                for par in (0, 1):
+                    with m.If(parity == par):
+                        m.d.sync += [word[g].eq(matched[g] if g in active[par] else elite[g])
+                                     for g in range(n)]
+                m.d.sync += ready.eq(1)
+            with m.Else():
+                m.d.sync += word.eq(elite)
+        with m.Elif(building & ~ready):
+            m.d.comb += d.take256.eq(rng.rnd256.valid)
+            with m.If(rng.rnd256.valid):
+                m.d.sync += [word[cur].eq(mut.stepped), bptr.eq(bptr + 1)]
+                with m.If(bptr == n_active - 1):
+                    m.d.sync += ready.eq(1)
+        with m.If(st.MUTANTS):
+            m.d.comb += [d.fit_genes.eq(word), d.fit_tag.eq(d.issued),
+                         d.fit_valid.eq(ready & (d.issued < p_count - 1))]
+            with m.If(d.accept):  # mutant k goes into bank slot k + 1
+                m.d.comb += [bank.addr_in.eq(d.issued + 1), bank.w_data.eq(word), bank.w_mask.eq(-1),
+                             bank.w_en.eq(1)]
+                m.d.sync += [ready.eq(0), fresh.eq(1)]
+        m.d.comb += cond.issued.eq(d.issued == p_count - 1)
+
+        # ---- collect side: one beat per segment, in segment order ----
+        beat = fit.seg.valid
+        i = fit.seg.payload.index
+        s_cost = fit.seg.payload.cost
+        prev = Signal(seg_w)  # S_(i-1) of the same citizen
+        loc = Signal(loc_w)   # L_i = S_(i-1) + S_i, S_0 for gene 0
+        m.d.comb += loc.eq(Mux(i == 0, s_cost, prev + s_cost))
+        last_beat = beat & (i == n - 1)
+        with m.If(beat):
+            m.d.sync += prev.eq(s_cost)
+        with m.If(last_beat):
+            m.d.sync += d.collected.eq(d.collected + 1)
+
+        # SWEEP: per gene the level of lowest local cost, the lowest level on ties
+        out_level = Signal(gene)
+        m.d.comb += out_level.eq(cfg.disp_min + d.collected * cfg.sweep_step)
+        with m.If(st.SWEEP & beat):
+            with m.If((d.collected == 0) | (loc < bm_loc[i])):
+                m.d.sync += [bm_loc[i].eq(loc), matched[i].eq(out_level)]
+        with m.If(st.SWEEP & (d.collected == levels)):
+            m.d.sync += [d.issued.eq(0), d.collected.eq(0)]
+            with m.If(~d.seeded):
+                m.d.sync += elite.eq(matched)
+
+        # BASE: the elite's segment costs and total
+        base_total = Signal(cfg.cost_bits)
+        with m.If(st.BASE & beat):
+            m.d.sync += [sb[i].eq(s_cost), base_total.eq(Mux(i == 0, s_cost, base_total + s_cost))]
+
+        # the mutant whose beats come out next cycle is addressed now: r_data holds its genes
+        next_out = Signal(range(p_count + 1))
+        m.d.comb += [next_out.eq(d.collected + last_beat), d.rd_addr.eq(next_out + 1)]
+        with m.If((st.MUTANTS | st.WAIT) & beat & (i[0] == parity) & (loc < c_loc[i])):
+            m.d.sync += [c_loc[i].eq(loc), c_val[i].eq(bank.r_data[i]), c_sp[i].eq(prev), c_sc[i].eq(s_cost)]
+
+        def new_generation():
+            """The candidates start as the elite itself, which wins ties."""
+            stmts = [d.issued.eq(0), d.collected.eq(0), fresh.eq(1), ready.eq(0)]
+            for g in range(n):
+                left = sb[g - 1] if g > 0 else Const(0, seg_w)
+                stmts += [c_loc[g].eq(left + sb[g]), c_val[g].eq(elite[g]), c_sp[g].eq(left),
+                          c_sc[g].eq(sb[g])]
+            return stmts
+
+        # UPDATE: the elite takes the winning active genes and their segment costs, then the sum
+        changed = Signal()
+        stall = Signal(range(cfg.generations + 2))
+        upd = Signal(range(8))
+        total, stages = sum_tree(m, list(sb), cfg.cost_bits, "total")
+        new_stall = Mux(changed, 0, stall + 1)
+        stalled = (new_stall >= cfg.stall_generations) if cfg.stall_generations else Const(0)
+        upd_done = st.UPDATE & (upd == UpdateStep.SUM + stages)
+        finish_upd = upd_done & ((total < cfg.stop_threshold) | (d.gen == cfg.generations) | stalled)
+        with m.If(st.UPDATE):
+            with m.If(upd == UpdateStep.TAKE):
+                for par in (0, 1):
+                    with m.If(parity == par):
+                        for g in active[par]:
+                            m.d.sync += [elite[g].eq(c_val[g]), sb[g].eq(c_sc[g])]
+                            if g > 0:
+                                m.d.sync += sb[g - 1].eq(c_sp[g])
+                diff = Const(0)
+                for g in range(n):
+                    diff = diff | ((c_val[g] != elite[g]) & (parity == g % 2))
+                m.d.sync += [changed.eq(diff), d.gen.eq(d.gen + 1), upd.eq(UpdateStep.SUM)]
+            with m.Elif(~upd_done):  # the sum tree
+                m.d.sync += upd.eq(upd + 1)
+            with m.Else():
+                m.d.sync += [stall.eq(new_stall), upd.eq(UpdateStep.TAKE), d.best_cost.eq(total)]
+                with m.If(~finish_upd):
+                    m.d.sync += new_generation()
+        m.d.comb += d.op_done.eq(upd_done)
+
+        base_done = st.BASE & (d.collected == 1)
+        m.d.comb += cond.finish.eq(Mux(st.BASE, base_total < cfg.stop_threshold, finish_upd))
+        with m.If(base_done):
+            m.d.sync += d.best_cost.eq(base_total)
+            with m.If(base_total >= cfg.stop_threshold):
+                m.d.sync += new_generation()
+        m.d.comb += cond.collected.eq(Mux(st.SWEEP, d.collected == levels,
+                                          Mux(st.BASE, d.collected == 1, d.collected == p_count - 1)))
+        with m.If(st.IDLE):
+            m.d.sync += [stall.eq(0), upd.eq(UpdateStep.TAKE)]
