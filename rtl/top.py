@@ -51,6 +51,21 @@ class Top(wiring.Component):
 
     The segment GA seeds every matched line from the one matched before it, except the first of a
     frame.
+
+    Latency: a selected line reaches the line memories 3 cycles behind the camera (the smoothers'
+    latency) and is started (``line_start``) once its last pixel is in and the engine is idle; its
+    W/lanes beats end with ``line_done``, which ``line_cycles`` counts from ``line_start``. Measured on
+    the motorcycle pair at 640 pixels and 20 lanes (README): the paper's GA about 47,300 cycles per line
+    with 100 generations (715 with an early stop after generation 1), the segment GA about 5,300
+    (median), i.e. 4.55 and 38.2 frames per second of 480 lines at 100 MHz.
+
+    Throughput: one matched line per engine run; the next selected line is loaded into the other
+    line-memory pair while one is matched, and ``line_ready`` paces the cameras. Dropped lines cost
+    only their pixels' cycles. ``disp`` beats are consecutive, one per cycle, W/lanes per line.
+
+    Reset: synchronous. The line count, the selection and the queue of lines waiting for the engine
+    are cleared, both line-memory pairs are free and the engine is in IDLE; no line is selected before
+    the first ``frame`` mark, which latches ``sel_stop`` and ``sel_step``.
     """
 
     def __init__(self, cfg: Config):
