@@ -53,8 +53,9 @@ class PaperGA:
     Latency: measured on the motorcycle pair at 640 pixels, 20 lanes, about 47,300 cycles per line
     for 100 generations, 715 cycles for a line that stops early after generation 1 (README). The
     line's result is the citizen at ``best_idx`` in the gene bank, which the output stage reads.
-    Throughput: one line at a time. Reset: synchronous; the visit counter and step return to 0 in
-    IDLE, the good flags and best index are overwritten by the first evaluation of a line.
+    Throughput: one line at a time. Reset: synchronous; the visit counter returns to 0 in IDLE (the
+    step and the round counters with ``start``), the good flags and the best index are overwritten by
+    the first evaluation of a line.
     """
 
     def __init__(self, cfg: Config):
