@@ -121,6 +121,7 @@ class SegmentGA:
 
         # MUTANTS: the builder copies the elite and steps its active genes, one Rnd256 per gene,
         # in gene order; in generations 0 and 1 of a seeded line mutant 0 takes the block match's
+        # active genes instead
         word = Signal(citizen_layout(cfg))
         ready = Signal()   # word holds a complete mutant
         fresh = Signal()   # word must be started from the elite
