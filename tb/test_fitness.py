@@ -26,7 +26,7 @@ from common import SIMULATORS, BlockTB, build_dir, env_json, pack, random_gaps, 
 from golden.config import Config
 from golden.fitness import evaluate
 from rtl.common import strobe
-from rtl.fitness import Fitness, citizen_layout, min_depth, segment_layout, total_layout
+from rtl.fitness import Fitness, min_depth, segment_layout, tagged_citizen_layout, total_layout
 
 # ---- the harness ----------------------------------------------------------------------------
 
@@ -47,7 +47,7 @@ class FitnessHarness(wiring.Component):
         self.fitness = Fitness(cfg, lanes=lanes, depth=depth, tag_bits=tag_bits)
         self._cfg, self._lanes = cfg, lanes
         super().__init__({
-            "i": In(stream.Signature(citizen_layout(cfg, tag_bits))),
+            "i": In(stream.Signature(tagged_citizen_layout(cfg, tag_bits))),
             "threshold": In(unsigned(cfg.cost_bits)),
             "seg": Out(strobe(segment_layout(cfg, tag_bits))),
             "total": Out(strobe(total_layout(cfg, tag_bits))),
@@ -109,7 +109,7 @@ class FitnessTB(BlockTB):
         self.tag_bits = env_json("FITNESS_TAG_BITS")
         self.ii = cfg.width // self.lanes
         self.per_seg = cfg.spacing // self.lanes
-        self.cit_layout = citizen_layout(cfg, self.tag_bits)
+        self.cit_layout = tagged_citizen_layout(cfg, self.tag_bits)
         self.seg_layout = segment_layout(cfg, self.tag_bits)
         self.tot_layout = total_layout(cfg, self.tag_bits)
         self.load_layout = load_layout(cfg, self.lanes)

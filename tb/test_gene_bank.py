@@ -15,7 +15,8 @@ import pytest
 
 from common import SIMULATORS, BlockTB, checked_scoreboard, env_json, run_block, unpack
 from golden.config import Config
-from rtl.gene_bank import GeneBank, citizen_layout
+from rtl.common import citizen_layout
+from rtl.gene_bank import GeneBank
 
 try:
     import cocotb
