@@ -131,9 +131,10 @@ class Config:
         check(self.width % self.spacing == 0,
               f"width {self.width} must be a multiple of the control-point spacing {self.spacing}")
         check(self.n_genes >= 2, f"need at least 2 control points, width/spacing = {self.n_genes}")
-        check(self.spacing % self.lanes == 0 or self.lanes % self.spacing == 0,
-              f"lanes {self.lanes} must divide or be a multiple of the spacing {self.spacing}")
-        check(self.width % self.lanes == 0, f"lanes {self.lanes} must divide the width {self.width}")
+        divisors = [k for k in range(self.spacing, 0, -1) if self.spacing % k == 0]
+        check(self.lanes in divisors,
+              f"lanes {self.lanes} must divide the spacing {self.spacing} "
+              f"({', '.join(map(str, divisors))})")
         check(self.pixel_bits <= 16, f"pixel_bits must be at most 16, not {self.pixel_bits}")
         check(2 <= self.population <= 256, f"population must be 2..256, not {self.population}")
         lo, hi = -(1 << (self.gene_bits - 1)), (1 << (self.gene_bits - 1)) - 1

@@ -41,7 +41,8 @@ def test_modes_listed_paper_first():
     ("fifo_depth", 4096, "at least 8000"),
     ("p_crossover", 101, "percentages"),
     ("mode", "fast", "unknown mode"),
-    ("lanes", 3, "lanes 3 must divide"),
+    ("lanes", 3, "lanes 3 must divide the spacing 20 \\(20, 10, 5, 4, 2, 1\\)"),
+    ("lanes", 40, "lanes 40 must divide the spacing"),
 ])
 def test_bad_parameters_are_refused(field, value, message):
     kw = {field: value}
