@@ -12,9 +12,12 @@ Ground truth (a disparity map on the left image's grid, in pixels):
 image the disparity itself, a float TIFF or EXR the disparity. Unknown pixels are ``inf``, NaN or 0
 (so a true disparity of exactly 0 cannot be given in a ground truth file).
 
-Sizes: a pair of another size is resized to the configured width x height (``cv2.INTER_AREA`` when
-shrinking, ``cv2.INTER_LINEAR`` when growing) and its ground truth by nearest neighbour, with the
-disparities multiplied by the horizontal scale; the report says so.
+Sizes: the matcher runs at the images' own size. :func:`pad_pair` widens a pair whose width is not a
+whole number of control-point spacings by repeating its last column (the ground truth gets unknown
+columns there), and the map is cropped back to the input's grid. :func:`resize_pair` (``--resize``,
+and the demo pair, which is shown at the configured size) resizes with ``cv2.INTER_AREA`` when
+shrinking and ``cv2.INTER_LINEAR`` when growing, the ground truth by nearest neighbour with the
+disparities multiplied by the horizontal scale; the report and the summary say so.
 """
 
 from __future__ import annotations
@@ -27,7 +30,8 @@ from skimage import data
 
 from golden.config import Config
 
-__all__ = ["InputError", "load_image", "load_truth", "fit_pair", "demo_pair"]
+__all__ = ["InputError", "load_image", "load_truth", "check_pair", "resize_pair", "pad_pair", "fit_pair",
+           "demo_pair"]
 
 cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
 
@@ -112,33 +116,60 @@ def load_truth(path: str) -> np.ndarray:
     return _unknown_to_nan(d)
 
 
-def fit_pair(left: np.ndarray, right: np.ndarray, truth: np.ndarray | None, cfg: Config,
-             names=("left", "right", "ground truth")):
-    """Check sizes and resize to cfg; returns (left, right, truth, note) with note None or a text."""
+def check_pair(left: np.ndarray, right: np.ndarray, truth: np.ndarray | None,
+               names=("left", "right", "ground truth")) -> None:
+    """InputError unless the two images and the ground truth have one size."""
     if left.shape != right.shape:
         raise InputError(f"{names[0]} is {left.shape[1]}x{left.shape[0]} but {names[1]} is "
                          f"{right.shape[1]}x{right.shape[0]}: a stereo pair must have one size")
     if truth is not None and truth.shape != left.shape:
         raise InputError(f"{names[2]} is {truth.shape[1]}x{truth.shape[0]} but the images are "
                          f"{left.shape[1]}x{left.shape[0]}")
+
+
+def resize_pair(left: np.ndarray, right: np.ndarray, truth: np.ndarray | None, size: tuple[int, int]):
+    """The pair (and its ground truth) resized to ``size`` = (width, height); returns (left, right,
+    truth, note), note None when the size is already right."""
     h, w = left.shape
-    if (w, h) == (cfg.width, cfg.height):
+    width, height = size
+    if (w, h) == (width, height):
         return left, right, truth, None
-    interp = cv2.INTER_AREA if w >= cfg.width and h >= cfg.height else cv2.INTER_LINEAR
-    size = (cfg.width, cfg.height)
+    interp = cv2.INTER_AREA if w >= width and h >= height else cv2.INTER_LINEAR
     left = cv2.resize(left, size, interpolation=interp)
     right = cv2.resize(right, size, interpolation=interp)
-    scale = cfg.width / w
+    scale = width / w
     if truth is not None:
         truth = cv2.resize(truth, size, interpolation=cv2.INTER_NEAREST) * np.float32(scale)
-    note = (f"resized from {w}x{h} to {cfg.width}x{cfg.height}; disparities scaled by {scale:.4f}")
-    return left, right, truth, note
+    return left, right, truth, f"resized from {w}x{h} to {width}x{height}; disparities scaled by {scale:.4f}"
 
 
-def demo_pair(cfg: Config):
-    """The Middlebury 2014 motorcycle pair shipped in scikit-image, at the configured size."""
+def pad_pair(left: np.ndarray, right: np.ndarray, truth: np.ndarray | None, width: int):
+    """The pair widened to ``width`` by repeating each line's last pixel (the ground truth: unknown
+    pixels), so that the line holds a whole number of control-point spacings; (left, right, truth)."""
+    extra = width - left.shape[1]
+    if extra < 0:
+        raise ValueError(f"cannot pad a {left.shape[1]}-pixel line to {width}")
+    if extra == 0:
+        return left, right, truth
+    left = np.pad(left, ((0, 0), (0, extra)), mode="edge")
+    right = np.pad(right, ((0, 0), (0, extra)), mode="edge")
+    if truth is not None:
+        truth = np.pad(truth, ((0, 0), (0, extra)), constant_values=np.nan)
+    return left, right, truth
+
+
+def fit_pair(left: np.ndarray, right: np.ndarray, truth: np.ndarray | None, cfg: Config,
+             names=("left", "right", "ground truth")):
+    """Check sizes and resize to cfg; returns (left, right, truth, note) with note None or a text."""
+    check_pair(left, right, truth, names)
+    return resize_pair(left, right, truth, (cfg.width, cfg.height))
+
+
+def demo_pair(cfg: Config, size: tuple[int, int] | None = None):
+    """The Middlebury 2014 motorcycle pair shipped in scikit-image, resized to ``size`` = (W, H)
+    (default the configured size); (left, right, truth, note)."""
     left, right, truth = data.stereo_motorcycle()
     left = cv2.cvtColor(left, cv2.COLOR_RGB2GRAY)
     right = cv2.cvtColor(right, cv2.COLOR_RGB2GRAY)
     truth = _unknown_to_nan(truth)
-    return fit_pair(left, right, truth, cfg, ("demo left", "demo right", "demo ground truth"))
+    return resize_pair(left, right, truth, size or (cfg.width, cfg.height))

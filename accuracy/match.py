@@ -20,7 +20,7 @@ from .anchors import ANCHORS, run_anchor
 from .metrics import metrics
 from .pictures import colorize, grey_panel, strip, write_png
 
-__all__ = ["match_pair", "stats"]
+__all__ = ["match_pair", "stats", "range_note"]
 
 
 def stats(values) -> dict:
@@ -29,18 +29,45 @@ def stats(values) -> dict:
     return {"min": int(v.min()), "median": float(np.median(v)), "max": int(v.max()), "mean": float(v.mean())}
 
 
+def range_note(disparity: np.ndarray, cfg: Config, share: float = 0.03) -> str | None:
+    """One line when the map piles up at the top of the disparity range (a scene nearer than the
+    range allows): more than ``share`` of the estimated pixels within one pixel of ``disp_max``.
+    It suggests a range half as wide again, within what the genes hold."""
+    d = disparity[np.isfinite(disparity)]
+    if d.size == 0:
+        return None
+    top = float(np.mean(d >= cfg.disp_max - 1))
+    if top <= share:
+        return None
+    limit = (1 << (cfg.gene_bits - 1)) - 1
+    wider = min(limit, cfg.disp_max + max(8, (cfg.disp_levels + 1) // 2))
+    if wider <= cfg.disp_max:
+        return (f"{top * 100:.0f} % of the map lies at the top of the range (disp_max {cfg.disp_max}, "
+                f"the most {cfg.gene_bits}-bit genes hold); the scene may be nearer than the range allows: "
+                f"try --resize to a smaller size or --set gene_bits={cfg.gene_bits + 1}")
+    return (f"{top * 100:.0f} % of the map lies at the top of the range (disp_max {cfg.disp_max}); the "
+            f"scene may be nearer than the range allows: try --set disp_max={wider}")
+
+
 def match_pair(l_img, r_img, truth, cfg: Config, seed: int, sel: range, stage: str, selection: str,
-               info: dict, compare: bool = False, progress=None) -> dict:
+               info: dict, compare: bool = False, progress=None, image_width: int | None = None) -> dict:
     """Match the lines ``sel`` of a pair (at the configured size) and write ``disparity.npy``,
     ``disparity.png`` and ``report.json`` (with ``compare`` also ``compare.md`` and ``compare.png``)
-    into the folder ``stage``; returns the report. ``selection`` is the lines as the user gave them."""
+    into the folder ``stage``; returns the report. ``selection`` is the lines as the user gave them.
+    ``image_width`` (default the configured width) crops the map of a padded pair to the input's grid."""
     res = match_frame(l_img, r_img, cfg, int(seed), np.array(sel), progress=progress)
-    disp = res.disparity
+    w = cfg.width if image_width is None else image_width
+    disp = res.disparity[:, :w]
+    truth = None if truth is None else truth[:, :w]
     np.save(os.path.join(stage, "disparity.npy"), disp)
     write_png(os.path.join(stage, "disparity.png"), colorize(disp, cfg.disp_max))
     pix = res.per_line("evaluations") * cfg.width
+    notes = [info[k] for k in ("rectified", "resized", "padded") if k in info]
+    note = range_note(disp[np.array(sel)], cfg)
+    if note:
+        notes.append(note)
     report = {
-        "mode": cfg.mode, "seed": int(seed), "width": cfg.width, "height": cfg.height,
+        "mode": cfg.mode, "seed": int(seed), "width": w, "height": cfg.height, "matcher_width": cfg.width,
         "lines": {"selection": selection, "count": len(sel)},
         "grid": "left camera (the matcher runs on the mirrored pair; see golden/frame.py)",
         "time_s": round(res.time_s, 3),
@@ -50,33 +77,35 @@ def match_pair(l_img, r_img, truth, cfg: Config, seed: int, sel: range, stage: s
                               "paper_budget_per_frame": cfg.budget_pixel_evaluations},
         "random_bytes_per_line": stats(res.per_line("bytes_consumed")),
         "config": cfg.describe(),
+        "notes": notes,
         **info,
     }
     rows = np.array(sel)
     if truth is not None:
         report["metrics"] = metrics(disp[rows], truth[rows])
     if compare:
-        report["compare"] = _compare(stage, l_img, r_img, truth, rows, cfg, disp, res.time_s, int(seed))
+        report["compare"] = _compare(stage, l_img, r_img, truth, rows, cfg, disp, res.time_s, int(seed), w)
     with open(os.path.join(stage, "report.json"), "w") as f:
         json.dump(report, f, indent=2)
         f.write("\n")
     return report
 
 
-def _compare(stage, l_img, r_img, truth, rows, cfg, disp, disp_time, seed) -> list:
+def _compare(stage, l_img, r_img, truth, rows, cfg, disp, disp_time, seed, w) -> list:
     """Anchors and the other named modes on the same pair: table files and a side-by-side PNG."""
     entries = []
     maps = {}
     for name in ANCHORS:
         d, secs = run_anchor(name, l_img, r_img, cfg)
-        maps[name] = d
+        maps[name] = d[:, :w]
         entries.append({"method": name, "time_s": round(secs, 3)})
     for mode in MODES:
         if mode == cfg.mode:
             d, secs = disp, disp_time
         else:
             t0 = time.perf_counter()
-            d = match_frame(l_img, r_img, preset(mode), seed, rows).disparity
+            other = preset(mode, **{k: getattr(cfg, k) for k in ("width", "height", "disp_min", "disp_max")})
+            d = match_frame(l_img, r_img, other, seed, rows).disparity[:, :w]
             secs = time.perf_counter() - t0
         maps[f"golden {mode}"] = d
         entries.append({"method": f"golden {mode}", "time_s": round(secs, 3)})
@@ -84,7 +113,7 @@ def _compare(stage, l_img, r_img, truth, rows, cfg, disp, disp_time, seed) -> li
         d = maps[e["method"]]
         if truth is not None:
             e.update({k: round(v, 2) for k, v in metrics(d[rows], truth[rows]).items()})
-    panels = [grey_panel(l_img)]
+    panels = [grey_panel(l_img[:, :w])]
     titles = ["left"]
     if truth is not None:
         panels.append(colorize(truth, cfg.disp_max))

@@ -11,13 +11,13 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import design, match, sim, warn
+from . import config, design, match, rectify, sim, warn
 from .errors import USER_ERRORS
 
 __all__ = ["COMMANDS", "build_parser", "main"]
 
 #: Subcommand modules, in the order ``seeing-eye --help`` lists them (design adds verilog, ise, synth).
-COMMANDS = (match, sim, warn, design)
+COMMANDS = (match, sim, warn, rectify, config, design)
 
 
 class Parser(argparse.ArgumentParser):

@@ -1,9 +1,11 @@
 """The design commands: ``seeing-eye verilog``, ``seeing-eye ise`` and ``seeing-eye synth``.
 
-* ``verilog [--mode M] [--out DIR]``: every block and the top level as Verilog-2001;
-* ``ise [--mode M] [--out DIR]``: the ISE build plan of the board for the XC4VFX60;
-* ``synth [--mode M] [--out DIR] [--top B] [--blocks all|none|B,...]``: Yosys resource and
-  logic-depth estimates for the XC4VFX60, as report.json and report.md.
+Each takes ``--mode M``, ``--config F`` and ``--set K=V`` (the configuration) and ``--out DIR``:
+
+* ``verilog``: every block and the top level as Verilog-2001;
+* ``ise``: the ISE build plan of the board for the XC4VFX60;
+* ``synth [--top B] [--blocks all|none|B,...]``: Yosys resource and logic-depth estimates for the
+  XC4VFX60, as report.json and report.md.
 
 The toolflow itself is :mod:`sim.flow`; a failed check there (:class:`sim.flow.FlowError`) ends the
 command with status 1.
@@ -24,7 +26,7 @@ from sim.flow import (
     write_sources,
 )
 
-from .common import add_design_command, output_folder, parse_mode, stderr_progress
+from .common import add_design_command, hardware_config, output_folder, stderr_progress
 from .errors import UserError
 
 __all__ = ["add_parser", "parse_blocks", "run_verilog", "run_ise", "run_synth"]
@@ -57,7 +59,7 @@ def parse_blocks(text: str | None) -> list[str]:
 
 
 def run_verilog(args) -> int:
-    cfg = parse_mode(args.mode)
+    cfg = hardware_config(args)
     try:
         with output_folder(args.out) as stage:
             manifest = write_sources(cfg, stage, progress=stderr_progress("seeing-eye verilog"))
@@ -70,7 +72,7 @@ def run_verilog(args) -> int:
 
 
 def run_ise(args) -> int:
-    cfg = parse_mode(args.mode)
+    cfg = hardware_config(args)
     try:
         with output_folder(args.out) as stage:
             plan = write_ise_plan(cfg, stage)
@@ -86,7 +88,7 @@ def run_ise(args) -> int:
 
 
 def run_synth(args) -> int:
-    cfg = parse_mode(args.mode)
+    cfg = hardware_config(args)
     if args.top not in BLOCKS_BY_NAME:
         raise UserError(f"--top {args.top!r}: choose one of {', '.join(b.name for b in BLOCKS)}")
     blocks = parse_blocks(args.blocks)

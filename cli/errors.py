@@ -4,7 +4,8 @@ Every command raises :class:`UserError` for a mistake in what the user typed or 
 of range, a missing file, an impossible combination). The libraries keep their own error types
 (:class:`golden.config.ConfigError` for a configuration, :class:`accuracy.io.InputError` for an
 unreadable image or ground truth, :class:`sim.hdl.SimulatorMissing` for a simulator that is not
-installed); :data:`USER_ERRORS` lists them all, and :func:`cli.main` turns any of them into one line
+installed, :class:`rig.RigError` for a calibration or a camera sequence);
+:data:`USER_ERRORS` lists them all, and :func:`cli.main` turns any of them into one line
 ``seeing-eye <command>: error: ...`` and exit status 2. (A camera the user describes impossibly,
 :class:`warner.camera.CameraError`, is reported by ``seeing-eye warn`` as ``camera: ...``.)
 """
@@ -13,6 +14,7 @@ from __future__ import annotations
 
 from accuracy.io import InputError
 from golden.config import ConfigError
+from rig import RigError
 from sim.hdl import SimulatorMissing
 
 __all__ = ["UserError", "USER_ERRORS"]
@@ -23,4 +25,4 @@ class UserError(Exception):
 
 
 #: Every exception that reports a user mistake (exit status 2, no traceback).
-USER_ERRORS = (UserError, ConfigError, InputError, SimulatorMissing)
+USER_ERRORS = (UserError, ConfigError, InputError, RigError, SimulatorMissing)

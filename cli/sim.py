@@ -6,10 +6,22 @@ from __future__ import annotations
 import os
 import sys
 
+from rtl.limits import check_hardware
 from sim.hdl import SIMULATORS, SimulatorMissing, check_simulator, tool_env
 from sim.simulate import simulate_pair
 
-from .common import check_seed, load_inputs, output_folder, parse_lines, parse_mode, progress_bar
+from .common import (
+    add_config_arguments,
+    add_image_arguments,
+    check_seed,
+    config_from_args,
+    load_inputs,
+    output_folder,
+    parse_lines,
+    parse_size,
+    progress_bar,
+)
+from .configuration import Resolved, resolve
 from .errors import UserError
 
 __all__ = ["add_parser", "run", "simulate", "KINDS"]
@@ -27,7 +39,8 @@ def add_parser(sub):
     s.add_argument("--right", help="right image")
     s.add_argument("--gt", help="ground truth for the comparison picture and metrics")
     s.add_argument("--lines", help="START:STOP:STEP of the scan lines to match (default all)")
-    s.add_argument("--mode", default="paper", help="matcher mode (seeing-eye match --list-modes)")
+    add_config_arguments(s)
+    add_image_arguments(s)
     s.add_argument("--seed", type=int, default=0, help="frame seed of the random streams")
     s.add_argument("--clock-mhz", type=float, default=100.0,
                    help="clock for the frame rate (default 100)")
@@ -49,30 +62,35 @@ def check_simulator_option(name: str) -> None:
 
 
 def simulate(left=None, right=None, gt=None, mode="paper", seed=0, lines=None, out="build/sim",
-             simulator="verilator", clock_mhz=100.0, waves=False, vs_native=False, quiet=False) -> dict:
+             simulator="verilator", clock_mhz=100.0, waves=False, vs_native=False, quiet=False,
+             config: Resolved | None = None, resize=None, calib=None) -> dict:
     """Check the input, then co-simulate into the output folder ``out`` (untouched when anything is
     refused); the model is built next to it, in ``.OUT-SIMULATOR``."""
     check_simulator_option(simulator)
-    cfg = parse_mode(mode)
+    resolved = config or resolve(mode)
     seed = check_seed(seed)
     if not clock_mhz > 0:
         raise UserError(f"--clock-mhz {clock_mhz}: must be positive")
+    inp = load_inputs(left, right, gt, resolved, resize=resize, calib=calib)
+    cfg = inp.cfg
+    check_hardware(cfg)
     sel = parse_lines(lines, cfg.height)
-    l_img, r_img, truth, info = load_inputs(left, right, gt, cfg)
+    inp.info["config_source"] = resolved.source
     work = os.path.join(os.path.dirname(os.path.abspath(out)), f".{os.path.basename(out)}-{simulator}")
 
     def progress(what, name):
         return None if quiet else progress_bar(len(sel), f"{what} {name}")
 
     with output_folder(out) as stage:
-        return simulate_pair(l_img, r_img, truth, info, cfg, sel, seed, stage, work,
+        return simulate_pair(inp.left, inp.right, inp.truth, inp.info, cfg, sel, seed, stage, work,
                              lines or f"0:{cfg.height}:1", simulator, clock_mhz, waves, vs_native,
-                             progress=progress)
+                             progress=progress, image_width=inp.image_width)
 
 
 def run(args) -> int:
-    rep = simulate(args.left, args.right, args.gt, args.mode, args.seed, args.lines, args.out,
-                   args.simulator, args.clock_mhz, args.waves, args.vs_native)
+    rep = simulate(args.left, args.right, args.gt, None, args.seed, args.lines, args.out,
+                   args.simulator, args.clock_mhz, args.waves, args.vs_native,
+                   config=config_from_args(args), resize=parse_size(args.resize), calib=args.calib)
     cpl = rep["cycles_per_line"]
     fps = rep["fps"] if rep["fps"] is not None else rep["fps_estimate"]
     kind = "measured" if rep["fps"] is not None else "estimated from the selected lines"
@@ -92,6 +110,7 @@ def run(args) -> int:
     if "metrics" in rep:
         m = rep["metrics"]
         lines.append(f"  accuracy         : bad-2 {m['bad2']:.1f} %  MAE {m['mae']:.2f} px")
+    lines += [f"  note             : {note}" for note in rep.get("notes", [])]
     lines.append(f"  wrote {args.out}/report.json, disparity.png, compare.png")
     print("\n".join(lines))
     if rep["lines_mismatched"]:
@@ -100,6 +119,6 @@ def run(args) -> int:
                  f"first differs at pixel {first['first_pixel']}: RTL {first['rtl']}, "
                  f"golden {first['golden']}")
         print(f"seeing-eye sim: error: {rep['lines_mismatched']} lines differ from the golden model; "
-              f"line {first['line']} {where} (1/{parse_mode(args.mode).spacing} px)", file=sys.stderr)
+              f"line {first['line']} {where} (1/{rep['config']['spacing']} px)", file=sys.stderr)
         return 1
     return 0

@@ -11,6 +11,7 @@ import time
 
 import numpy as np
 
+from accuracy.match import range_note
 from accuracy.metrics import metrics
 from accuracy.pictures import colorize, grey_panel, strip, write_png
 from golden.config import Config
@@ -23,13 +24,14 @@ __all__ = ["simulate_pair"]
 
 def simulate_pair(l_img, r_img, truth, info: dict, cfg: Config, sel: range, seed: int, stage: str, work: str,
                   selection: str, simulator: str = "verilator", clock_mhz: float = 100.0, waves: bool = False,
-                  vs_native: bool = False, progress=None) -> dict:
+                  vs_native: bool = False, progress=None, image_width: int | None = None) -> dict:
     """Simulate the lines ``sel`` of a pair (at the configured size) in the folder ``work`` and write
     ``report.json``, ``disparity.png``, ``disparity.npy`` and ``compare.png`` into ``stage``.
 
     ``progress(stage, name)`` (or None) gives a ``callback(done, total)`` for the golden model
     (``"golden"``, the mode) and the RTL (``"rtl"``, the simulator); ``selection`` is the lines as
-    the user gave them. A missing simulator raises :class:`sim.hdl.SimulatorMissing`.
+    the user gave them; ``image_width`` (default the configured width) crops the maps of a padded
+    pair to the input's grid. A missing simulator raises :class:`sim.hdl.SimulatorMissing`.
     """
     progress = progress or (lambda what, name: None)
     t0 = time.perf_counter()
@@ -45,12 +47,21 @@ def simulate_pair(l_img, r_img, truth, info: dict, cfg: Config, sel: range, seed
     rtl = np.full((cfg.height, cfg.width), np.nan, np.float32)
     done = [y for y in sel if y in rec.stats]
     rtl[done] = rec.disparity[done] / cfg.spacing
+    w = cfg.width if image_width is None else image_width
+    rtl, shown_left = rtl[:, :w], l_img[:, :w]
+    golden_map = golden.disparity[:, :w]
+    truth = None if truth is None else truth[:, :w]
+    notes = [info[k] for k in ("rectified", "resized", "padded") if k in info]
+    note = range_note(rtl[np.array(done, dtype=np.int64)], cfg) if done else None
+    if note:
+        notes.append(note)
     per_line = np.array([rec.stats[y][0] for y in done]) if done else np.zeros(1)
     full = len(sel) == cfg.height
     clock = clock_mhz * 1e6
     report = {
         "simulator": simulator, "mode": cfg.mode, "seed": int(seed),
-        "width": cfg.width, "height": cfg.height,
+        "width": w, "height": cfg.height, "matcher_width": cfg.width,
+        "config": cfg.describe(), "notes": notes,
         "lines": {"selection": selection, "count": len(sel)},
         "lines_checked": len(sel), "lines_mismatched": len(bad),
         "mismatches": [{"line": y, "first_pixel": x, "rtl": a, "golden": b}
@@ -80,7 +91,7 @@ def simulate_pair(l_img, r_img, truth, info: dict, cfg: Config, sel: range, seed
         if len(rows):
             report["metrics"] = metrics(rtl[rows], truth[rows])
     write_png(os.path.join(stage, "disparity.png"), colorize(rtl, cfg.disp_max))
-    panels = [grey_panel(l_img), colorize(rtl, cfg.disp_max), colorize(golden.disparity, cfg.disp_max)]
+    panels = [grey_panel(shown_left), colorize(rtl, cfg.disp_max), colorize(golden_map, cfg.disp_max)]
     titles = ["left", f"RTL ({simulator})", "golden model"]
     if truth is not None:
         panels.append(colorize(truth, cfg.disp_max))
