@@ -32,6 +32,9 @@ def pair(tmp_path_factory):
     cv2.imwrite(str(d / "gt.pfm"), gt)
     cv2.imwrite(str(d / "gt16.png"), (gt * 256).astype(np.uint16))
     cv2.imwrite(str(d / "small.png"), left[:100, :100])
+    cv2.imwrite(str(d / "tiny.png"), left[:10, :15])
+    cv2.imwrite(str(d / "odd_left.png"), tex[:, :330])  # not a whole number of spacings
+    cv2.imwrite(str(d / "odd_right.png"), tex[:, 6:336])
     (d / "notimage.png").write_text("hello")
     return d
 
@@ -53,14 +56,64 @@ def test_demo_subset_writes_outputs(tmp_path, capsys):
     assert "resized" in rep
 
 
+def test_width_padded_and_map_cropped(pair, tmp_path, capsys):
+    out = tmp_path / "o"
+    code, stdout, err = run(["match", str(pair / "odd_left.png"), str(pair / "odd_right.png"), "--lines",
+                             "100:140:20", "--mode", "segment", "--out", str(out)], capsys)
+    assert code == 0, err
+    rep = json.loads((out / "report.json").read_text())
+    assert (rep["width"], rep["matcher_width"]) == (330, 340)
+    assert rep["config"]["width"] == 340 and "padded from 330 to 340" in rep["padded"]
+    assert "padded from 330 to 340" in stdout
+    disp = np.load(out / "disparity.npy")
+    assert disp.shape == (240, 330)
+    assert np.nanmedian(np.abs(disp[100, :300] - 6)) < 1
+
+
+def test_config_and_set_reach_the_matcher(tmp_path, capsys):
+    conf = tmp_path / "wide.toml"
+    code, text, err = run(["config", "--mode", "segment", "--set", "disp_max=127"], capsys)
+    assert code == 0, err
+    conf.write_text(text)
+    out = tmp_path / "o"
+    code, _, err = run(["match", "--config", str(conf), "--set", "sweep_step=2", "--lines", "0:2",
+                        "--out", str(out)], capsys)
+    assert code == 0, err
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["config"]["disp_max"] == 127 and rep["config"]["sweep_step"] == 2
+    assert rep["config"]["algorithm"] == "segment" and "wide.toml" in rep["config_source"]
+
+
+def test_range_note_when_the_map_piles_up(pair, tmp_path, capsys):
+    # the pair's 6 px shift with a range of 0..5: the map lies at the top of the range
+    code, stdout, err = run(["match", str(pair / "left.png"), str(pair / "right.png"), "--mode", "segment",
+                             "--set", "disp_max=5", "--lines", "100:140:20", "--out", str(tmp_path / "o")],
+                            capsys)
+    assert code == 0, err
+    assert "lies at the top of the range (disp_max 5)" in stdout and "--set disp_max=" in stdout
+
+
 @pytest.mark.parametrize("gt", ["gt.npy", "gt.npz", "gt.pfm", "gt16.png"])
-def test_ground_truth_formats_and_resize(pair, gt, tmp_path, capsys):
+def test_ground_truth_formats_at_native_size(pair, gt, tmp_path, capsys):
     out = tmp_path / "o"
     code, _, err = run(["match", str(pair / "left.png"), str(pair / "right.png"), "--gt", str(pair / gt),
-                        "--lines", "200:280:40", "--mode", "segment", "--out", str(out)], capsys)
+                        "--lines", "100:140:20", "--mode", "segment", "--out", str(out)], capsys)
+    assert code == 0, err
+    rep = json.loads((out / "report.json").read_text())
+    assert "resized" not in rep and (rep["width"], rep["height"]) == (320, 240)
+    assert np.load(out / "disparity.npy").shape == (240, 320)
+    assert rep["metrics"]["bad2"] < 30
+
+
+def test_resize_on_request(pair, tmp_path, capsys):
+    out = tmp_path / "o"
+    code, stdout, err = run(["match", str(pair / "left.png"), str(pair / "right.png"), "--gt",
+                             str(pair / "gt.npy"), "--resize", "640x480", "--lines", "200:280:40", "--mode",
+                             "segment", "--out", str(out)], capsys)
     assert code == 0, err
     rep = json.loads((out / "report.json").read_text())
     assert rep["resized"].startswith("resized from 320x240 to 640x480")
+    assert "resized from 320x240 to 640x480" in stdout  # the summary says so
     # the 6 px shift becomes 12 px at 640 wide; the segment GA finds it on most pixels
     assert rep["metrics"]["bad2"] < 30
 
@@ -81,6 +134,15 @@ def test_list_modes(capsys):
     (["match", "--lines", "0:480:0"], "STEP must be at least 1"),
     (["match", "{d}/left.png"], "give both LEFT and RIGHT"),
     (["match", "--seed", "-1"], "--seed -1"),
+    (["match", "--set", "disp_mx=3"], "unknown configuration key 'disp_mx' (did you mean disp_max?)"),
+    (["match", "--set", "disp_max=200"], "disparity limit 0..200 must lie in the signed 8-bit gene range"),
+    (["match", "--set", "lanes=7"], "lanes 7 must divide the spacing 20"),
+    (["match", "--set", "init_sweep=perhaps"], "init_sweep = 'perhaps': expected true or false"),
+    (["match", "--config", "{d}/none.toml"], "configuration file"),
+    (["match", "{d}/left.png", "{d}/right.png", "--set", "height=100"], "--set height=100 but the images"),
+    (["match", "{d}/tiny.png", "{d}/tiny.png"], "too narrow for two control points"),
+    (["match", "{d}/left.png", "{d}/right.png", "--resize", "0x5"], "--resize '0x5'"),
+    (["match", "{d}/left.png", "{d}/right.png", "--calib", "{d}/none.yaml"], "none.yaml"),
 ])
 def test_bad_input_one_line_exit_2(pair, args, needle, tmp_path, capsys):
     out = tmp_path / "never"
