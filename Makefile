@@ -7,7 +7,9 @@ STAMP  := $(VENV)/.installed
 
 SIM       ?= verilator
 LINES     ?=
-MODE      ?= paper
+MODE      ?=
+CONFIG    ?=
+SET       ?=
 SEED      ?= 0
 CLOCK_MHZ ?= 100
 OUT       ?=
@@ -16,7 +18,10 @@ RIGHT     ?=
 WAVES     ?=
 JOBS      ?= 2
 
-.PHONY: install test test-all lint evaluate demo sim sim-icarus warn-soak verilog ise synth clean
+# The configuration options every command takes: MODE=, CONFIG=FILE.toml and SET="key=value key=value".
+CFG_ARGS = $(if $(MODE),--mode $(MODE)) $(if $(CONFIG),--config "$(CONFIG)") $(foreach s,$(SET),--set $(s))
+
+.PHONY: install test test-all lint evaluate demo sim sim-icarus warn-soak verilog ise synth config clean
 
 install: $(STAMP)
 
@@ -42,9 +47,9 @@ evaluate: $(STAMP)
 	$(BIN)/python scripts/evaluate.py --out docs --readme README.md
 
 sim: $(STAMP)
-	$(BIN)/seeing-eye sim --simulator $(SIM) --mode $(MODE) --seed $(SEED) --clock-mhz $(CLOCK_MHZ) \
-	  $(if $(LEFT),--left $(LEFT)) $(if $(RIGHT),--right $(RIGHT)) $(if $(LINES),--lines $(LINES)) \
-	  $(if $(OUT),--out $(OUT)) $(if $(WAVES),--waves)
+	$(BIN)/seeing-eye sim --simulator $(SIM) $(CFG_ARGS) --seed $(SEED) --clock-mhz $(CLOCK_MHZ) \
+	  $(if $(LEFT),--left "$(LEFT)") $(if $(RIGHT),--right "$(RIGHT)") $(if $(LINES),--lines $(LINES)) \
+	  $(if $(OUT),--out "$(OUT)") $(if $(WAVES),--waves)
 
 # The full default frame on Icarus: hours (about 10 h paper, 3 h segment on this machine).
 sim-icarus: $(STAMP)
@@ -55,13 +60,16 @@ warn-soak: $(STAMP)
 	$(BIN)/python scripts/warn_soak.py --seeds 2-9 --out build/warn-soak
 
 verilog: $(STAMP)
-	$(BIN)/seeing-eye verilog --mode $(MODE) --out build/verilog
+	$(BIN)/seeing-eye verilog $(CFG_ARGS) --out "$(or $(OUT),build/verilog)"
 
 ise: $(STAMP)
-	$(BIN)/seeing-eye ise --mode $(MODE) --out build/ise
+	$(BIN)/seeing-eye ise $(CFG_ARGS) --out "$(or $(OUT),build/ise)"
 
 synth: $(STAMP)
-	$(BIN)/seeing-eye synth --mode $(MODE) --out build/synth
+	$(BIN)/seeing-eye synth $(CFG_ARGS) --out "$(or $(OUT),build/synth)"
+
+config: $(STAMP)
+	$(BIN)/seeing-eye config $(CFG_ARGS)
 
 clean:
 	rm -rf build .pytest_cache
