@@ -1,6 +1,7 @@
 """The glasses' stereo camera: disparity to metres, and the ground plane seen from a known height.
 
-A rectified pair, both cameras pitched down by the same angle, the baseline horizontal. Image
+A rectified pair, both cameras pitched down by the same angle and rolled by the same angle about
+their optical axes (``roll_deg``, positive: the right side lower; the baseline then tilts with it). Image
 coordinates: column ``u`` to the right, row ``v`` down, principal point at the image centre. World
 coordinates relative to the rig: ``x`` to the right, ``forward`` along the walking direction
 (horizontal), ``height`` above the floor the walker stands on.
@@ -20,6 +21,11 @@ horizon row             120       the row the horizontal at infinity falls on: t
 With these, disparity ``d`` px is ``f * B / d = 30 / d`` m along the optical axis (63 px: 0.48 m,
 1 px: 30 m), and the floor at row ``v`` has disparity ``B * cos(pitch) / H * (v - horizon)``,
 a straight line in ``v`` that is zero at the horizon and does not depend on the column.
+
+In general (any pitch and roll) the floor is the plane ``d = (B / H) * (n_x (u - cx) + n_y (v - cy) +
+n_z f)`` in (column, row, disparity), with ``n = (cos(pitch) sin(roll), cos(pitch) cos(roll),
+sin(pitch))`` the floor's downward normal in camera coordinates; :mod:`golden.ground` fits that plane
+to every frame's map.
 """
 
 from __future__ import annotations
@@ -49,6 +55,7 @@ class Camera:
     horizon_row : image row of the horizon; less than ``cy`` when the cameras look down. Any
         finite row is accepted as long as the pitch it implies lies within +-60 degrees.
     width, height : image size in pixels; the principal point is ``((width - 1) / 2, (height - 1) / 2)``.
+    roll_deg : roll about the optical axis in degrees (positive: the right side lower), within +-30.
     """
 
     focal_px: float = 500.0
@@ -57,13 +64,14 @@ class Camera:
     horizon_row: float = 120.0
     width: int = 640
     height: int = 480
+    roll_deg: float = 0.0
 
     def __post_init__(self):
         def check(ok, msg):
             if not ok:
                 raise CameraError(msg)
 
-        for name in ("focal_px", "baseline_m", "height_m", "horizon_row"):
+        for name in ("focal_px", "baseline_m", "height_m", "horizon_row", "roll_deg"):
             v = getattr(self, name)
             check(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v),
                   f"{name} must be a finite number, not {v!r}")
@@ -74,6 +82,7 @@ class Camera:
             v = getattr(self, name)
             check(isinstance(v, int) and not isinstance(v, bool) and v > 0,
                   f"image {name} must be a positive integer, not {v!r}")
+        check(abs(self.roll_deg) <= 30, f"roll must be within +-30 degrees, not {self.roll_deg!r}")
         check(abs(self.pitch_deg) <= 60,
               f"horizon row {self.horizon_row!r} implies a pitch of {self.pitch_deg:.0f} degrees "
               "(beyond +-60)")
@@ -95,6 +104,17 @@ class Camera:
     @property
     def pitch_deg(self) -> float:
         return math.degrees(self.pitch)
+
+    @property
+    def roll(self) -> float:
+        """Roll about the optical axis in radians (positive: the right side lower)."""
+        return math.radians(self.roll_deg)
+
+    @property
+    def normal(self) -> np.ndarray:
+        """The floor's downward unit normal in camera coordinates (x right, y down, z along the axis)."""
+        c = math.cos(self.pitch)
+        return np.array([c * math.sin(self.roll), c * math.cos(self.roll), math.sin(self.pitch)])
 
     @property
     def fb(self) -> float:
@@ -129,7 +149,8 @@ class Camera:
         """(x, forward, height) in metres of every pixel of a disparity map.
 
         ``rows`` are the image rows of the map's rows (default 0 .. H-1), ``cols`` its columns. The
-        map is on the left camera's grid; ``x`` is measured from the middle of the rig.
+        map is on the left camera's grid; ``x`` is measured from the middle of the rig, ``forward``
+        and ``height`` from the left camera (the two differ by millimetres under a roll).
         """
         d = np.asarray(disparity, dtype=np.float64)
         rows = np.arange(d.shape[0]) if rows is None else np.asarray(rows, dtype=np.float64)
@@ -137,22 +158,36 @@ class Camera:
         z = self.depth(d)
         ry = ((rows - self.cy) / self.focal_px)[:, None]
         rx = ((cols - self.cx) / self.focal_px)[None, :]
+        if self.roll_deg:
+            cr, sr = math.cos(self.roll), math.sin(self.roll)
+            rx, ry = rx * cr - ry * sr, rx * sr + ry * cr
         c, s = math.cos(self.pitch), math.sin(self.pitch)
         with np.errstate(invalid="ignore"):
-            x = z * rx - self.baseline_m / 2.0
+            x = z * rx - self.baseline_m / 2.0 * math.cos(self.roll)
             down = z * (ry * c + s)
             forward = z * (c - ry * s)
         return x, forward, self.height_m - down
 
-    def floor_disparity(self, rows):
-        """Disparity (px) of a flat floor at ``height_m`` below the cameras; <= 0 above the horizon."""
-        v = np.asarray(rows, dtype=np.float64)
-        return self.baseline_m * math.cos(self.pitch) / self.height_m * (v - self.horizon_row)
+    def floor_disparity(self, rows, cols=None):
+        """Disparity (px) of a flat floor at ``height_m`` below the cameras; <= 0 above the horizon.
 
-    def floor_distance(self, rows):
-        """Forward distance (m) of the floor seen at ``rows``; inf at and above the horizon."""
+        ``cols`` (default: the centre column) matters only with a roll; rows and columns broadcast."""
+        v = np.asarray(rows, dtype=np.float64)
+        if not self.roll_deg:
+            return self.baseline_m * math.cos(self.pitch) / self.height_m * (v - self.horizon_row)
+        u = self.cx if cols is None else np.asarray(cols, dtype=np.float64)
+        n = self.normal
+        return self.baseline_m / self.height_m * (n[0] * (u - self.cx) + n[1] * (v - self.cy)
+                                                  + n[2] * self.focal_px)
+
+    def floor_distance(self, rows, cols=None):
+        """Forward distance (m) of the floor seen at ``rows`` (and ``cols``, default the centre
+        column, which matters only with a roll); inf at and above the horizon."""
         v = np.asarray(rows, dtype=np.float64)
         ry = (v - self.cy) / self.focal_px
+        if self.roll_deg and cols is not None:
+            rx = (np.asarray(cols, dtype=np.float64) - self.cx) / self.focal_px
+            ry = rx * math.sin(self.roll) + ry * math.cos(self.roll)
         c, s = math.cos(self.pitch), math.sin(self.pitch)
         g = ry * c + s
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -165,12 +200,15 @@ class Camera:
 
     def project(self, x, forward, height):
         """(column, row, disparity) of world points on the left camera's grid (inverse of points)."""
-        x = np.asarray(x, dtype=np.float64) + self.baseline_m / 2.0
+        x = np.asarray(x, dtype=np.float64) + self.baseline_m / 2.0 * math.cos(self.roll)
+        c, s = math.cos(self.pitch), math.sin(self.pitch)
         down = self.height_m - np.asarray(height, dtype=np.float64)
         fwd = np.asarray(forward, dtype=np.float64)
-        c, s = math.cos(self.pitch), math.sin(self.pitch)
         zc = fwd * c + down * s
         yc = down * c - fwd * s
+        if self.roll_deg:
+            cr, sr = math.cos(self.roll), math.sin(self.roll)
+            x, yc = x * cr + yc * sr, -x * sr + yc * cr
         u = self.cx + self.focal_px * x / zc
         v = self.cy + self.focal_px * yc / zc
         return u, v, self.fb / zc

@@ -33,7 +33,6 @@ is predicted along its fitted line for up to ``coast_bottom_s``.
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass, field
 
 import cv2
@@ -41,7 +40,7 @@ import numpy as np
 
 from .camera import Camera
 
-__all__ = ["RULES", "DetectorParams", "Detection", "FrameDetections", "detect", "paper_mask",
+__all__ = ["RULES", "DetectorParams", "Detection", "FrameDetections", "detect", "trusted", "paper_mask",
            "TrackerParams", "Track", "TrackState", "Tracker", "side_of"]
 
 RULES = ("robust", "paper", "percentile")
@@ -195,11 +194,16 @@ def _median(d: np.ndarray, k: int, step: int) -> np.ndarray:
     """k x k median in image pixels, ignoring NaN, on a map of every ``step``-th row (k columns,
     about k/step rows). NaN where the whole window is NaN."""
     kh = max(1, int(round(k / step))) | 1
-    pad = np.pad(d, ((kh // 2, kh // 2), (k // 2, k // 2)), mode="edge")
+    pad = np.pad(np.asarray(d, np.float32), ((kh // 2, kh // 2), (k // 2, k // 2)), mode="edge")
     win = np.lib.stride_tricks.sliding_window_view(pad, (kh, k)).reshape(d.shape + (kh * k,))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN windows stay NaN
-        return np.nanmedian(win, axis=-1).astype(np.float32)
+    # np.nanmedian, fast: sorting puts the NaN last; the median of the n finite values is the mean
+    # of the sorted values (n - 1) // 2 and n // 2 (one value when n is odd); all-NaN stays NaN
+    srt = np.sort(win, axis=-1)
+    n = np.isfinite(srt).sum(axis=-1)
+    lo = np.take_along_axis(srt, np.maximum((n - 1) // 2, 0)[..., None], axis=-1)[..., 0]
+    hi = np.take_along_axis(srt, np.minimum(n // 2, kh * k - 1)[..., None], axis=-1)[..., 0]
+    with np.errstate(invalid="ignore"):
+        return np.where(n > 0, (lo + hi) / np.float32(2), np.float32(np.nan)).astype(np.float32)
 
 
 def match_confidence(left: np.ndarray, right: np.ndarray, disparity: np.ndarray, window: int = 9):
@@ -263,7 +267,11 @@ def _cuts(d: np.ndarray, p: DetectorParams) -> np.ndarray:
     return cut
 
 
-def _robust_detect(d, rows, cam: Camera, p: DetectorParams, left=None, right=None) -> FrameDetections:
+def trusted(d, rows, p: DetectorParams, left=None, right=None) -> np.ndarray:
+    """Step 1 of the robust rule: the map where texture and the two images' agreement trust it,
+    5x5-median filtered; NaN elsewhere (float32). The ground estimate reads this map too."""
+    d = np.asarray(d, dtype=np.float32)
+    rows = np.asarray(rows)
     step = _row_step(rows)
     valid = np.isfinite(d) & (d > 0.25)
     if left is not None and p.texture_min > 0:
@@ -275,7 +283,14 @@ def _robust_detect(d, rows, cam: Camera, p: DetectorParams, left=None, right=Non
     if p.median_ksize:
         df = _median(df, p.median_ksize, step)
         valid &= np.isfinite(df) & (df > 0.25)
-    df = np.where(valid, df, np.nan)
+    return np.where(valid, df, np.nan).astype(np.float32)
+
+
+def _robust_detect(d, rows, cam: Camera, p: DetectorParams, left=None, right=None,
+                   prepared: bool = False) -> FrameDetections:
+    step = _row_step(rows)
+    df = d if prepared else trusted(d, rows, p, left, right)
+    valid = np.isfinite(df)
     x, fwd, h = cam.points(df, rows)
     with np.errstate(invalid="ignore", divide="ignore"):
         sigma_h = np.abs(cam.height_m - h) * p.disparity_sigma_px / df
@@ -283,7 +298,9 @@ def _robust_detect(d, rows, cam: Camera, p: DetectorParams, left=None, right=Non
         near = valid & (fwd > 0) & (fwd <= p.max_range_m)
         floor = near & (np.abs(h) <= tol)
         above = near & (h > tol) & (h <= cam.height_m + p.head_clearance_m)
-        below_floor_rows = (rows > cam.horizon_row + 2)[:, None]
+        # below the horizon (two rows down, in every column: the roll tilts it)
+        below_floor_rows = (cam.floor_disparity(rows[:, None], np.arange(d.shape[1])[None, :])
+                            > cam.floor_disparity(cam.horizon_row + 2))
         drop = near & below_floor_rows & (h < -np.maximum(tol, p.drop_min_m))
     classes = np.zeros(d.shape, np.uint8)
     classes[valid] = 4
@@ -360,7 +377,8 @@ def _robust_detect(d, rows, cam: Camera, p: DetectorParams, left=None, right=Non
         rr, cc = np.nonzero(part)
         rim = np.array([rows[rr[cc == c]].max() for c in np.unique(cc)])
         edge_row = float(np.percentile(rim, 75)) + step / 2.0
-        det.distance_m = float(cam.floor_distance(min(edge_row, cam.height - 1)))
+        edge_col = float(np.median(cc)) if cam.roll_deg else None
+        det.distance_m = float(cam.floor_distance(min(edge_row, cam.height - 1), edge_col))
         det.bounded = det.touches_bottom  # the edge itself is below the view
         det.label = len(dets) + 1
         labels[sel] = det.label
@@ -392,12 +410,15 @@ def _describe(sel, kind, rows, x, fwd, h, cam: Camera, p: DetectorParams, step: 
 
 
 def detect(disparity: np.ndarray, cam: Camera, rows=None, params: DetectorParams | None = None,
-           left: np.ndarray | None = None, right: np.ndarray | None = None) -> FrameDetections:
+           left: np.ndarray | None = None, right: np.ndarray | None = None,
+           prepared: bool = False) -> FrameDetections:
     """Obstacles, overhangs and drop-offs in one left-view disparity map.
 
     ``disparity`` holds the map's computed rows only (NaN where unknown), ``rows`` their image rows
     (default 0 .. H-1); ``left`` and ``right`` the images' same rows (optional: the texture test
-    needs ``left``, the agreement test both).
+    needs ``left``, the agreement test both). ``prepared``: the map is already :func:`trusted`
+    (the robust rule then skips its step 1). ``cam`` is the ground of this frame: its pitch, roll
+    and height (from :mod:`golden.ground`, or fixed).
     """
     p = params or DetectorParams()
     d = np.asarray(disparity, dtype=np.float32)
@@ -407,7 +428,7 @@ def detect(disparity: np.ndarray, cam: Camera, rows=None, params: DetectorParams
     if d.shape[1] != cam.width:
         raise ValueError(f"disparity is {d.shape[1]} wide but the camera {cam.width}")
     if p.rule == "robust":
-        return _robust_detect(d, rows, cam, p, left, right)
+        return _robust_detect(d, rows, cam, p, left, right, prepared)
     return _paper_detect(d, rows, cam, p)
 
 

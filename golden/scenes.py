@@ -18,6 +18,15 @@ glossy floors reflect the ceiling lights as glare, which each camera sees at a d
 (the mirror image of the lamp lies below the floor); the head bobs 2 cm and pitches +-0.7 degrees
 at the step rate and yaws +-1 degree at half of it.
 
+Head motions (:data:`HEAD_MOTIONS`, ``make_scene(..., head=NAME)``; without one the camera's own
+pitch, 13.4 degrees down by default, and the gait above):
+
+``level``    the cameras level (pitch 0), the gait above
+``pitched``  a head held down by a fixed 3-20 degrees (drawn from the seed), the gait above
+``bobbing``  pitch 10 +- 4 degrees and height +- 3 cm at the step rate (1.8 Hz), yaw +-1 degree
+``rolled``   pitch 5-15 degrees, a roll of 2-5 degrees to either side swaying +-1 degree at half the
+             step rate, the gait above
+
 Scenes (:data:`SCENES`; every size and place drawn from ``seed`` within stated ranges):
 
 ``bin``       a hallway with a waste bin in the walking path (the paper's figure 9)
@@ -25,6 +34,9 @@ Scenes (:data:`SCENES`; every size and place drawn from ``seed`` within stated r
 ``branch``    outdoors, a branch across the path at head height (an overhang a cane misses)
 ``step``      a hallway ending in a descending stair, 3-4 steps of 15-19 cm (a drop-off)
 ``corridor``  a clear corridor, 20 s of walking with nothing in the way
+``person``    a hallway with a person (1.55-1.90 m tall) standing in the walking path
+``doorway``   a wall across the hallway with a door opening 0.85-1.0 m wide on the walking line: the
+              walker passes through, nothing to warn
 
 Coordinates: ``x`` right, ``y`` up (the floor is y = 0), ``z`` forward (the walking direction).
 """
@@ -43,8 +55,8 @@ import numpy as np
 
 from .camera import Camera
 
-__all__ = ["TEXTURES", "SCENES", "Quad", "Cylinder", "Hazard", "Scene", "Frame", "texture", "make_scene",
-           "render", "truth", "write_sequence", "CORRIDOR_HALF_WIDTH_M"]
+__all__ = ["TEXTURES", "SCENES", "HEAD_MOTIONS", "Quad", "Cylinder", "Hazard", "Scene", "Frame", "texture",
+           "make_scene", "render", "truth", "head_truth", "write_sequence", "CORRIDOR_HALF_WIDTH_M"]
 
 #: Half-width of the walking corridor (m): shoulders of 45 cm and 7.5 cm to spare on each side.
 CORRIDOR_HALF_WIDTH_M = 0.30
@@ -178,6 +190,8 @@ class Scene:
     pitch_jitter_deg: float = 0.7
     yaw_jitter_deg: float = 1.0
     step_hz: float = 1.8
+    roll_jitter_deg: float = 0.0      # roll sway at half the step rate, on top of the camera's roll
+    head: str | None = None           # the head motion (HEAD_MOTIONS) the scene was made with
     exposure: float = 1.0
     sky: str | None = None
     description: str = ""
@@ -190,25 +204,36 @@ class Scene:
         return np.arange(self.n_frames) / self.fps
 
     def pose(self, t: float) -> dict:
-        """Rig centre (x, y, z), pitch and yaw (radians) of the head at time t."""
+        """Rig centre (x, y, z), pitch, yaw and roll (radians) of the head at time t."""
         ph = 2 * math.pi * self.step_hz * t
         y = self.camera.height_m + self.bob_m * math.sin(ph)
         pitch = self.camera.pitch + math.radians(self.pitch_jitter_deg) * math.sin(ph + 1.1)
         yaw = math.radians(self.yaw_jitter_deg) * math.sin(0.5 * ph + 0.4)
-        return {"pos": np.array([0.0, y, self.speed * t]), "pitch": pitch, "yaw": yaw}
+        roll = self.camera.roll + math.radians(self.roll_jitter_deg) * math.sin(0.5 * ph + 2.0)
+        return {"pos": np.array([0.0, y, self.speed * t]), "pitch": pitch, "yaw": yaw, "roll": roll}
+
+    def baseline_half(self, pose: dict) -> np.ndarray:
+        """Half the baseline as a world vector (rig centre to the right camera) at a pose."""
+        yaw, pitch, roll = pose["yaw"], pose["pitch"], pose["roll"]
+        # the camera's x axis: rolled (its right end down by sin(roll)), then pitched, then yawed
+        x, down, fwd = math.cos(roll), math.sin(roll) * math.cos(pitch), -math.sin(roll) * math.sin(pitch)
+        v = np.array([x * math.cos(yaw) + fwd * math.sin(yaw), -down,
+                      -x * math.sin(yaw) + fwd * math.cos(yaw)])
+        return v * self.camera.baseline_m / 2
 
     def describe(self) -> dict:
         return {"name": self.name, "seed": self.seed, "fps": self.fps, "duration_s": self.duration_s,
                 "frames": self.n_frames, "speed_m_s": self.speed, "camera": self.camera.describe(),
                 "noise_sigma": self.noise, "gain_right": self.gain_right, "offset_right": self.offset_right,
                 "head_bob_m": self.bob_m, "pitch_jitter_deg": self.pitch_jitter_deg,
-                "yaw_jitter_deg": self.yaw_jitter_deg, "description": self.description,
+                "yaw_jitter_deg": self.yaw_jitter_deg, "roll_jitter_deg": self.roll_jitter_deg,
+                "head": self.head, "description": self.description,
                 "hazards": [{"name": h.name, "kind": h.kind, "in_path": h.near is not None,
                              "clutter": h.clutter} for h in self.hazards]}
 
 
 # ---- ray casting ---------------------------------------------------------------------------------
-def _rays(cam: Camera, pitch: float, yaw: float, rows, ss: int):
+def _rays(cam: Camera, pitch: float, yaw: float, rows, ss: int, roll: float = 0.0):
     """Unnormalised world directions with unit depth along the optical axis, (N, 3) each."""
     offs = (np.arange(ss) + 0.5) / ss - 0.5
     u = (np.arange(cam.width)[:, None] + offs[None, :]).reshape(-1)
@@ -216,6 +241,10 @@ def _rays(cam: Camera, pitch: float, yaw: float, rows, ss: int):
     rx = (u - cam.cx) / cam.focal_px
     ry = (v - cam.cy) / cam.focal_px
     rx, ry = np.meshgrid(rx, ry)  # (rows*ss, W*ss)
+    shape = rx.shape
+    if roll:
+        cr, sr = math.cos(roll), math.sin(roll)
+        rx, ry = rx * cr - ry * sr, rx * sr + ry * cr
     c, s = math.cos(pitch), math.sin(pitch)
     down = ry * c + s
     fwd = c - ry * s
@@ -223,7 +252,7 @@ def _rays(cam: Camera, pitch: float, yaw: float, rows, ss: int):
     x = rx * cy_ + fwd * sy_
     z = -rx * sy_ + fwd * cy_
     d = np.stack([x.reshape(-1), -down.reshape(-1), z.reshape(-1)], axis=1).astype(np.float32)
-    return d, rx.shape
+    return d, shape
 
 
 def _cast(prims, o: np.ndarray, d: np.ndarray):
@@ -356,18 +385,19 @@ class Frame:
     ids: np.ndarray         # int32 (len(rows), W), surface id seen by each left pixel (-1: nothing)
 
 
-def render(scene: Scene, index: int, rows=None, supersample: int = 2) -> Frame:
-    """Frame ``index`` of a scene (only ``rows`` of it, default all), with its ground truth."""
+def render(scene: Scene, index: int, rows=None, supersample: int = 2, images: bool = True) -> Frame:
+    """Frame ``index`` of a scene (only ``rows`` of it, default all), with its ground truth;
+    ``images=False``: the ground truth only (the images are left black, much faster)."""
     cam = scene.camera
     rows = np.arange(cam.height) if rows is None else np.asarray(rows, dtype=np.int64)
     t_s = index / scene.fps
     pose = scene.pose(t_s)
-    yaw, pitch = pose["yaw"], pose["pitch"]
-    half = np.array([math.cos(yaw), 0.0, -math.sin(yaw)]) * cam.baseline_m / 2
+    yaw, pitch, roll = pose["yaw"], pose["pitch"], pose["roll"]
+    half = scene.baseline_half(pose)
     rng = np.random.default_rng([scene.seed, index, 7])
-    imgs = []
-    for side, o in (("left", pose["pos"] - half), ("right", pose["pos"] + half)):
-        d, shape = _rays(cam, pitch, yaw, rows, supersample)
+    imgs = [] if images else [np.zeros((len(rows), cam.width), np.uint8)] * 2
+    for side, o in (("left", pose["pos"] - half), ("right", pose["pos"] + half)) if images else ():
+        d, shape = _rays(cam, pitch, yaw, rows, supersample, roll)
         t, idx, tu, tv, cos, nrm = _cast(scene.prims, o, d)
         val = _shade(scene, scene.prims, o, d, t, idx, tu, tv, cos, nrm, cam.focal_px * supersample)
         img = val.reshape(shape).reshape(len(rows), supersample, cam.width, supersample).mean(axis=(1, 3))
@@ -377,7 +407,7 @@ def render(scene: Scene, index: int, rows=None, supersample: int = 2) -> Frame:
             img = img * scene.gain_right + scene.offset_right
         img = img + rng.normal(0.0, scene.noise, img.shape)
         imgs.append(np.clip(np.rint(img), 0, 255).astype(np.uint8))
-    d, shape = _rays(cam, pitch, yaw, rows, 1)
+    d, shape = _rays(cam, pitch, yaw, rows, 1, roll)
     o = pose["pos"] - half
     t, idx, *_ = _cast(scene.prims, o, d)
     with np.errstate(divide="ignore"):
@@ -410,6 +440,16 @@ def truth(scene: Scene, index: int, ids: np.ndarray | None = None) -> list:
             e["visible_px"] = int(np.isin(ids, h.oids).sum())
         out.append(e)
     return out
+
+
+def head_truth(scene: Scene, index: int) -> dict:
+    """The true ground as the left camera sees it at frame ``index``: pitch and roll (degrees, the
+    conventions of :class:`golden.camera.Camera`), height above the floor (m) and horizon row."""
+    pose = scene.pose(index / scene.fps)
+    o = pose["pos"] - scene.baseline_half(pose)
+    cam = scene.camera
+    return {"pitch_deg": math.degrees(pose["pitch"]), "roll_deg": math.degrees(pose["roll"]),
+            "height_m": float(o[1]), "horizon_row": cam.cy - cam.focal_px * math.tan(pose["pitch"])}
 
 
 # ---- scene builders ------------------------------------------------------------------------------
@@ -570,23 +610,105 @@ def _corridor(rng, cam, speed):
     return prims, lights, hazards, 20.0, desc
 
 
-SCENES = {"bin": _bin, "wall": _wall, "branch": _branch, "step": _step, "corridor": _corridor}
+def _person(rng, cam, speed):
+    c = CORRIDOR_HALF_WIDTH_M
+    hw = (float(rng.uniform(0.9, 1.3)), float(rng.uniform(0.9, 1.3)))
+    prims, lights, hazards = _hallway(rng, 40.0, hw)
+    r = float(rng.uniform(0.17, 0.24))   # shoulders 0.34-0.48 m across
+    tall = float(rng.uniform(1.55, 1.90))
+    px = float(rng.uniform(-0.15, 0.15))
+    start = float(rng.uniform(6.5, 7.5))
+    pz = start + r
+    prims.append(Cylinder((px, 0, pz), (0, 1, 0), r, tall - 0.25, str(rng.choice(["camera", "motorcycle"])),
+                          0.003, 0.8, 30, cap=False, offset=(float(rng.uniform(0, 512)), 0.0)))
+    prims.append(Cylinder((px, tall - 0.25, pz), (0, 1, 0), 0.1, 0.25, "gravel", 0.002, 0.7, 30))  # the head
+    nz = pz - math.sqrt(max(r * r - px * px, 0.0)) if abs(px) < r else pz
+    nx = 0.5 * (max(px - r, -c) + min(px + r, c))
+    hazards.append(Hazard("person", "obstacle", (30,), (nx, nz, None)))
+    desc = (f"hallway {hw[0] + hw[1]:.2f} m wide; a person {tall:.2f} m tall at x={px:+.2f} m, "
+            f"{start:.2f} m ahead")
+    return prims, lights, hazards, _duration(start, speed), desc
+
+
+def _doorway(rng, cam, speed):
+    hw = (float(rng.uniform(0.9, 1.3)), float(rng.uniform(0.9, 1.3)))
+    prims, lights, hazards = _hallway(rng, 40.0, hw)
+    wl, wr = hw
+    door = float(rng.uniform(0.85, 1.0))
+    dx = float(rng.uniform(-0.05, 0.05))
+    lo, hi = dx - door / 2, dx + door / 2
+    top = float(rng.uniform(2.0, 2.1))
+    thick = float(rng.uniform(0.10, 0.15))
+    start = float(rng.uniform(6.0, 7.0))
+    tex = str(rng.choice(["brick", "motorcycle"]))
+    off = (float(rng.uniform(0, 512)), 0.0)
+    prims += [
+        Quad((-wl, 0, start), (1, 0, 0), (0, 1, 0), lo + wl, 2.5, tex, 0.005, 0.85, 31, offset=off),
+        Quad((hi, 0, start), (1, 0, 0), (0, 1, 0), wr - hi, 2.5, tex, 0.005, 0.85, 31, offset=off),
+        Quad((lo, top, start), (1, 0, 0), (0, 1, 0), door, 2.5 - top, tex, 0.005, 0.85, 31, offset=off),
+        Quad((lo, 0, start), (0, 0, 1), (0, 1, 0), thick, top, "gravel", 0.004, 0.7, 31),   # the jambs
+        Quad((hi, 0, start), (0, 0, 1), (0, 1, 0), thick, top, "gravel", 0.004, 0.7, 31),
+        Quad((lo, top, start), (1, 0, 0), (0, 0, 1), door, thick, "gravel", 0.004, 0.7, 31),
+    ]
+    hazards.append(Hazard("doorway", "obstacle", (31,), None, clutter=True))
+    desc = (f"hallway {wl + wr:.2f} m wide; a door opening {door:.2f} m wide (x {lo:+.2f} to {hi:+.2f} m, "
+            f"{top:.2f} m high) {start:.2f} m ahead")
+    return prims, lights, hazards, _duration(start, speed, end_dist=-0.3), desc
+
+
+SCENES = {"bin": _bin, "wall": _wall, "branch": _branch, "step": _step, "corridor": _corridor,
+          "person": _person, "doorway": _doorway}
+#: Each scene's stream of random numbers (fixed, so a new scene does not change the others).
+_SCENE_STREAM = {"bin": 0, "branch": 1, "corridor": 2, "step": 3, "wall": 4, "person": 5, "doorway": 6}
+
+
+def _level(rng):
+    return 0.0, 0.0, {}
+
+
+def _pitched(rng):
+    return float(rng.uniform(3.0, 20.0)), 0.0, {}
+
+
+def _bobbing(rng):
+    return 10.0, 0.0, {"bob_m": 0.03, "pitch_jitter_deg": 4.0}
+
+
+def _rolled(rng):
+    side = 1.0 if rng.random() < 0.5 else -1.0
+    return float(rng.uniform(5.0, 15.0)), side * float(rng.uniform(2.0, 5.0)), {"roll_jitter_deg": 1.0}
+
+
+#: Head motions: name -> (pitch down in degrees, roll in degrees, Scene fields), drawn from the seed.
+HEAD_MOTIONS = {"level": _level, "pitched": _pitched, "bobbing": _bobbing, "rolled": _rolled}
 
 
 def make_scene(name: str, seed: int = 0, fps: float = 10.0, camera: Camera | None = None,
-               speed: float = 1.2, duration_s: float | None = None, **overrides) -> Scene:
-    """A walking sequence: ``name`` from :data:`SCENES`, its sizes and textures drawn from ``seed``."""
+               speed: float = 1.2, duration_s: float | None = None, head: str | None = None,
+               **overrides) -> Scene:
+    """A walking sequence: ``name`` from :data:`SCENES`, its sizes and textures drawn from ``seed``;
+    ``head`` one of :data:`HEAD_MOTIONS` sets the camera's pitch and roll and the head's motion (its
+    values drawn from ``seed`` too); without it the camera's own pitch and the default gait."""
     if name not in SCENES:
         raise ValueError(f"unknown scene {name!r}; scenes are {', '.join(SCENES)}")
+    if head is not None and head not in HEAD_MOTIONS:
+        raise ValueError(f"unknown head motion {head!r}; head motions are {', '.join(HEAD_MOTIONS)}")
     if not fps > 0:
         raise ValueError(f"fps must be positive, not {fps!r}")
     cam = camera or Camera()
-    rng = np.random.default_rng([seed, sorted(SCENES).index(name)])
+    rng = np.random.default_rng([seed, _SCENE_STREAM[name]])
     prims, lights, hazards, dur, desc = SCENES[name](rng, cam, speed)
     scene = Scene(name=name, seed=seed, fps=float(fps), duration_s=duration_s or dur, camera=cam,
                   speed=speed, prims=prims, hazards=hazards, lights=lights, description=desc,
                   sky=None if lights else "moon",
                   gain_right=float(rng.uniform(0.85, 0.95)), offset_right=float(rng.uniform(4, 12)))
+    if head is not None:
+        pitch, roll, fields = HEAD_MOTIONS[head](np.random.default_rng([seed, _SCENE_STREAM[name], 99]))
+        horizon = cam.cy - cam.focal_px * math.tan(math.radians(pitch))
+        hcam = dataclasses.replace(cam, horizon_row=horizon, roll_deg=roll)
+        scene = dataclasses.replace(scene, camera=hcam, head=head, **fields,
+                                    description=f"{desc}; head {head}: pitch {pitch:.1f} deg down, roll "
+                                                f"{roll:+.1f} deg")
     return dataclasses.replace(scene, **overrides) if overrides else scene
 
 

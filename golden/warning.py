@@ -20,6 +20,12 @@ direction), with the defaults of :class:`Policy`:
   overhang, obstacle) among those that reach it with a gain of at least ``min_gain`` (0.2). So an
   urgent obstacle on the right and a later one on the left tap on their own sides at their own rates.
 * **Silence.** No warning, no tap: a clear path is silent.
+* **Why.** Every track's record says why it is warned or not (``reason``): not confirmed yet,
+  beside the path, not approaching, a time to impact beyond the limit, coasting unseen.
+
+The chain (:class:`WarningChain`) estimates the ground in every frame first (:mod:`golden.ground`:
+pitch, roll and camera height from the map) and detects against that ground; with
+``estimate_ground=False`` it keeps the camera it was given.
 """
 
 from __future__ import annotations
@@ -31,8 +37,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .camera import Camera
+from .ground import GroundEstimate, GroundEstimator, GroundParams
 from .haptic import SILENT, ChannelCommand, HapticConfig, frame_writes, tap_intervals
-from .obstacles import DetectorParams, Tracker, TrackerParams, detect, side_of
+from .obstacles import DetectorParams, Tracker, TrackerParams, detect, side_of, trusted
 
 __all__ = ["Policy", "HazardWarning", "FrameWarning", "WarningPolicy", "WarningChain", "FrameOutput",
            "render_wav", "TONE_HZ", "TAPS"]
@@ -91,6 +98,7 @@ class FrameWarning:
     right_track: int | None = None
     left_kind: str | None = None
     right_kind: str | None = None
+    reasons: dict = field(default_factory=dict)   # track id -> why it is warned or not
 
     def channels(self) -> dict:
         out = {}
@@ -112,20 +120,32 @@ class WarningPolicy:
         p = self.p
         warns = []
         now = set()
+        why = {}
         for tr in tracks:
-            if not (tr.confirmed and tr.in_path and math.isfinite(tr.tti_s)):
+            if not tr.confirmed:
+                why[tr.id] = "not warned: not confirmed yet (seen in too few of the recent frames)"
+                continue
+            if not tr.in_path:
+                why[tr.id] = "not warned: beside the walking path"
+                continue
+            if not math.isfinite(tr.tti_s):
+                why[tr.id] = "not warned: not approaching (no significant closing speed)"
                 continue
             limit = p.release_tti_s if tr.id in self.active else p.warn_tti_s
             if tr.coasting and tr.id not in self.active:
+                why[tr.id] = "not warned: unseen in this frame and not warned before"
                 continue
             if tr.tti_s > limit:
+                why[tr.id] = f"not warned: time to impact {tr.tti_s:.1f} s > {limit:g} s"
                 continue
+            why[tr.id] = (f"warned: in the path, time to impact {tr.tti_s:.1f} s <= {limit:g} s"
+                          + (" (predicted while unseen)" if tr.coasting else ""))
             now.add(tr.id)
             gl, gr = p.gains(tr.bearing_deg)
             warns.append(HazardWarning(tr.id, tr.kind, tr.distance_m, tr.tti_s, tr.bearing_deg,
                                  p.rate(tr.tti_s, tr.kind), gl, gr))
         self.active = now
-        out = FrameWarning(warns, SILENT, SILENT)
+        out = FrameWarning(warns, SILENT, SILENT, reasons=why)
         for side in ("left", "right"):
             cands = [w for w in warns if (w.gain_left if side == "left" else w.gain_right) >= p.min_gain]
             if not cands:
@@ -144,20 +164,28 @@ class FrameOutput:
     detections: object      # FrameDetections
     tracks: list
     warning: FrameWarning
+    ground: GroundEstimate | None = None
+    n_detections: int | None = None
 
     def as_dict(self, frame: int) -> dict:
+        """The frame's record: the ground, the confirmed tracks and the unconfirmed ones in the
+        path (each with why it is warned or not), the warnings and the two channels."""
         warned = {w.track for w in self.warning.warnings}
         obstacles = []
         for tr in self.tracks:
-            if not tr.confirmed:
+            if not (tr.confirmed or tr.in_path):
                 continue
             d = tr.as_dict()
             d["warned"] = tr.id in warned
+            d["reason"] = self.warning.reasons.get(tr.id, "")
             obstacles.append(d)
-        return {"frame": frame, "t_s": round(self.t_s, 4), "obstacles": obstacles,
-                "warnings": [w.as_dict() for w in self.warning.warnings],
-                "channels": self.warning.channels(),
-                "detections": len(self.detections.detections)}
+        n = self.n_detections if self.detections is None else len(self.detections.detections)
+        out = {"frame": frame, "t_s": round(self.t_s, 4)}
+        if self.ground is not None:
+            out["ground"] = self.ground.as_dict()
+        out.update({"obstacles": obstacles, "warnings": [w.as_dict() for w in self.warning.warnings],
+                    "channels": self.warning.channels(), "detections": n})
+        return out
 
 
 @dataclass
@@ -169,19 +197,28 @@ class WarningChain:
     detector: DetectorParams = field(default_factory=DetectorParams)
     tracker: TrackerParams = field(default_factory=TrackerParams)
     policy: Policy = field(default_factory=Policy)
+    ground: GroundParams = field(default_factory=GroundParams)
+    estimate_ground: bool = True   # False: the camera's pitch, roll and height are taken as they are
+    prior_given: bool = False      # the camera's pose was given by the user (a prior, not a default)
 
     def __post_init__(self):
         self._tracker = Tracker(self.fps, self.tracker)
         self._policy = WarningPolicy(self.policy)
+        self._ground = GroundEstimator(self.camera, self.fps, self.ground, self.prior_given)
 
     def step(self, disparity, rows, t_s: float, left=None, right=None, tagger=None) -> FrameOutput:
         """One frame: its disparity rows (image rows ``rows``), time, the images' same rows;
         ``tagger`` (evaluation only) names each detection from the ground truth before it is tracked."""
-        dets = detect(disparity, self.camera, rows, self.detector, left, right)
+        rows = np.arange(np.shape(disparity)[0]) if rows is None else np.asarray(rows)
+        robust = self.detector.rule == "robust"
+        d = trusted(disparity, rows, self.detector, left, right) if robust else disparity
+        g = self._ground.update(d, rows, t_s) if self.estimate_ground else None
+        cam = self.camera if g is None else g.camera(self.camera)
+        dets = detect(d, cam, rows, self.detector, left, right, prepared=robust)
         if tagger is not None:
             tagger(dets)
         tracks = self._tracker.update(dets.detections, t_s)
-        return FrameOutput(t_s, dets, tracks, self._policy.step(tracks))
+        return FrameOutput(t_s, dets, tracks, self._policy.step(tracks), g, len(dets.detections))
 
 
 # ---- sound -----------------------------------------------------------------------------------------
