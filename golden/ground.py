@@ -265,13 +265,15 @@ def fit_ground(disparity: np.ndarray, rows, cam: Camera, params: GroundParams | 
 
 def _plane_of(pitch_deg: float, roll_deg: float, height_m: float, cam: Camera) -> np.ndarray:
     """Coefficients (a, b, c) of the floor plane of a pose (the inverse of :func:`plane_to_pose`)."""
-    c = dataclasses.replace(cam, horizon_row=_horizon(pitch_deg, cam), roll_deg=roll_deg, height_m=height_m)
-    n = c.normal
+    t, r = math.radians(pitch_deg), math.radians(roll_deg)
+    n = (math.cos(t) * math.sin(r), math.cos(t) * math.cos(r), math.sin(t))
     return cam.baseline_m / height_m * np.array([n[0], n[1], n[2] * cam.focal_px])
 
 
 def _tracked_plane(A, dv, tol, predicted, cam: Camera, p: GroundParams, rng, need):
     pitch, roll, height, sp, sr, sh = predicted
+    if sp > 10 or sr > 10 or sh > 0.3:
+        return None   # too uncertain to track: acquire
     coef = _plane_of(pitch, roll, height, cam)
     # how far the plane may have moved: 3 sigma of the prediction, in disparity
     dp = np.abs(A @ (_plane_of(pitch + 3 * sp, roll, height, cam) - coef))

@@ -198,10 +198,26 @@ def _median(d: np.ndarray, k: int, step: int) -> np.ndarray:
     win = np.lib.stride_tricks.sliding_window_view(pad, (kh, k)).reshape(d.shape + (kh * k,))
     # np.nanmedian, fast: sorting puts the NaN last; the median of the n finite values is the mean
     # of the sorted values (n - 1) // 2 and n // 2 (one value when n is odd); all-NaN stays NaN
+    if kh == 1 and k == 5:
+        return _median5([pad[:, i:i + d.shape[1]] for i in range(5)])
     srt = np.sort(win, axis=-1)
     n = np.isfinite(srt).sum(axis=-1)
     lo = np.take_along_axis(srt, np.maximum((n - 1) // 2, 0)[..., None], axis=-1)[..., 0]
     hi = np.take_along_axis(srt, np.minimum(n // 2, kh * k - 1)[..., None], axis=-1)[..., 0]
+    with np.errstate(invalid="ignore"):
+        return np.where(n > 0, (lo + hi) / np.float32(2), np.float32(np.nan)).astype(np.float32)
+
+
+def _median5(win: list) -> np.ndarray:
+    """NaN-ignoring median of five arrays: a 9-comparator sorting network with NaN as +inf, then
+    the middle of the finite ones. Equal to ``np.nanmedian`` of their stack (float32)."""
+    fin = [np.isfinite(w) for w in win]
+    v = [np.where(f, w, np.float32(np.inf)) for f, w in zip(fin, win)]
+    for i, j in ((0, 1), (3, 4), (2, 4), (2, 3), (0, 3), (0, 2), (1, 4), (1, 3), (1, 2)):
+        v[i], v[j] = np.minimum(v[i], v[j]), np.maximum(v[i], v[j])
+    n = sum(f.astype(np.int8) for f in fin)
+    lo = np.where(n >= 5, v[2], np.where(n >= 3, v[1], v[0]))
+    hi = np.where(n >= 4, v[2], np.where(n >= 2, v[1], v[0]))
     with np.errstate(invalid="ignore"):
         return np.where(n > 0, (lo + hi) / np.float32(2), np.float32(np.nan)).astype(np.float32)
 
@@ -387,7 +403,14 @@ def _robust_detect(d, rows, cam: Camera, p: DetectorParams, left=None, right=Non
 
 
 def _describe(sel, kind, rows, x, fwd, h, cam: Camera, p: DetectorParams, step: int):
-    xs, fs, hs = x[sel], fwd[sel], h[sel]
+    # the region's bounding box first: the same pixels in the same order, from much smaller arrays
+    ri, ci = np.flatnonzero(sel.any(axis=1)), np.flatnonzero(sel.any(axis=0))
+    if not len(ri):
+        return None
+    win = (slice(ri[0], ri[-1] + 1), slice(ci[0], ci[-1] + 1))
+    box = (int(ci[0]), int(rows[ri[0]]), int(ci[-1]), int(rows[ri[-1]]))
+    sw = sel[win]
+    xs, fs, hs = x[win][sw], fwd[win][sw], h[win][sw]
     inp = np.abs(xs) <= p.corridor_m
     in_path = int(inp.sum()) * step >= p.min_in_path_px
     bottom = sel[-1]
@@ -405,7 +428,7 @@ def _describe(sel, kind, rows, x, fwd, h, cam: Camera, p: DetectorParams, step: 
     if not (math.isfinite(dist) and dist > 0):
         return None
     return Detection(kind, dist, xn, float(math.degrees(math.atan2(xn, max(fn, 1e-3)))), bool(in_path),
-                     _box(sel, rows), int(sel.sum()) * step, float(np.percentile(hs, 5)),
+                     box, int(sw.sum()) * step, float(np.percentile(hs, 5)),
                      float(np.percentile(hs, 95)), bool(bottom.any()), 0)
 
 

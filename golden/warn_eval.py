@@ -14,7 +14,15 @@ scene's hazard tracks. Definitions (per in-path hazard, i.e. not the walls besid
   within +-5 degrees of straight ahead;
 * **false warnings per minute**: onsets of false-warning runs (gaps up to 0.3 s bridged) per minute of
   sequence, on the clear corridor (the target) and over all scenes;
-* **drop-offs / overhangs caught**: warned >= 2 s and with the right kind.
+* **drop-offs / overhangs caught**: warned >= 2 s and with the right kind;
+* **ground error**: per frame |estimated - true| pitch (degrees) and camera height (cm) of the
+  ground estimate (:mod:`golden.ground`) against the rendered head pose, median and 95th percentile
+  over all frames, and the share of frames whose ground was measured (not a fallback or the prior).
+
+Every scene is run with each head motion of :data:`golden.scenes.HEAD_MOTIONS` (``heads``); the
+chain is given the camera's focal length, baseline and image size only, never the head's pose
+(``ground="estimate"``), or the default glasses camera's fixed pose (``ground="fixed"``, the warner
+before the ground estimate).
 
 Rendered frames and disparity maps are cached (``cache`` folder), keyed by scene, seed, frame rate,
 line step and matcher, so the detector can be re-run without re-matching.
@@ -22,6 +30,7 @@ line step and matcher, so the detector can be re-run without re-matching.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -33,20 +42,23 @@ import numpy as np
 
 from .camera import Camera
 from .obstacles import DetectorParams
-from .scenes import SCENES, make_scene, render, truth
+from .scenes import HEAD_MOTIONS, SCENES, head_truth, make_scene, render, truth
 from .warning import WarningChain
 
-__all__ = ["EVAL_SCENES", "EVAL_FPS", "MATCHERS", "Sequence", "load_sequence", "disparity_maps", "run_chain",
+__all__ = ["EVAL_SCENES", "EVAL_FPS", "EVAL_HEADS", "MATCHERS", "Sequence", "load_sequence", "disparity_maps",
+           "run_chain",
            "score", "evaluate", "match_rows", "summary_table"]
 
 EVAL_SCENES = tuple(SCENES)
 EVAL_FPS = (10.0, 30.0)
+EVAL_HEADS = tuple(HEAD_MOTIONS)
 #: Sequence lengths other than the scene's own: the clear corridor is 20 s at 10 fps but 10 s at
 #: 30 fps (900 golden-model frames would take hours on the project's 2-core machines).
 EVAL_DURATIONS = {("corridor", 30.0): 10.0}
 MATCHERS = ("paper", "segment", "bm", "sgbm", "truth")
 GAP_S = 0.3
 LEAD_S = 2.0
+GROUNDS = ("estimate", "fixed", "true")
 
 
 def _bar(total, desc, unit="frame"):
@@ -65,11 +77,13 @@ class Sequence:
     gt: np.ndarray
     ids: np.ndarray
     truth: list
+    heads: list | None = None   # the true ground per frame (golden.scenes.head_truth)
 
     @property
     def key(self) -> str:
         s = self.scene
-        return f"{s.name}-s{s.seed}-f{s.fps:g}-r{len(self.rows)}"
+        head = f"-{s.head}" if s.head else ""
+        return f"{s.name}{head}-s{s.seed}-f{s.fps:g}-r{len(self.rows)}"
 
 
 def _seq_seed(seed: int, fps_index: int) -> int:
@@ -78,21 +92,26 @@ def _seq_seed(seed: int, fps_index: int) -> int:
 
 def load_sequence(name: str, seed: int, fps: float, line_step: int, cache: str | None = None,
                   camera: Camera | None = None, max_frames: int | None = None,
-                  duration_s: float | None = None) -> Sequence:
-    """Render (or load from ``cache``) every frame of a scene, rows ``0, line_step, ...`` only."""
-    scene = make_scene(name, seed, fps, camera=camera, duration_s=duration_s)
+                  duration_s: float | None = None, head: str | None = None, images: bool = True) -> Sequence:
+    """Render (or load from ``cache``) every frame of a scene, rows ``0, line_step, ...`` only;
+    ``images=False``: the ground truth only (enough for the ``truth`` matcher; left and right None)."""
+    scene = make_scene(name, seed, fps, camera=camera, duration_s=duration_s, head=head)
     cam = scene.camera
     rows = np.arange(0, cam.height, line_step)
     n = scene.n_frames if max_frames is None else min(scene.n_frames, max_frames)
+    heads = [head_truth(scene, k) for k in range(n)]
     path = None
     if cache:
         os.makedirs(cache, exist_ok=True)
-        key = f"{name}-s{seed}-f{fps:g}-r{line_step}-{cam.width}x{cam.height}-n{n}"
+        hk = f"-{head}" if head else ""
+        gt = "" if images else "-gt"
+        key = f"{name}{hk}-s{seed}-f{fps:g}-r{line_step}-{cam.width}x{cam.height}-n{n}{gt}"
         path = os.path.join(cache, f"frames-{key}.npz")
         if os.path.exists(path):
             with np.load(path) as z:
-                return Sequence(scene, rows, z["left"], z["right"], z["gt"].astype(np.float32), z["ids"],
-                                json.loads(str(z["truth"])))
+                lr = (z["left"], z["right"]) if images else (None, None)
+                return Sequence(scene, rows, *lr, z["gt"].astype(np.float32), z["ids"],
+                                json.loads(str(z["truth"])), heads)
     L = np.zeros((n, len(rows), cam.width), np.uint8)
     R = np.zeros_like(L)
     G = np.zeros((n, len(rows), cam.width), np.float32)
@@ -100,15 +119,17 @@ def load_sequence(name: str, seed: int, fps: float, line_step: int, cache: str |
     tr = []
     bar = _bar(n, f"render {name} {fps:g} fps")
     for k in range(n):
-        fr = render(scene, k, rows)
+        fr = render(scene, k, rows, images=images)
         L[k], R[k], G[k], ids[k] = fr.left, fr.right, fr.disparity, fr.ids
         tr.append(truth(scene, k, fr.ids))
         bar.update()
     bar.close()
+    if not images:
+        L = R = np.zeros((0,), np.uint8)
     if path:
         np.savez(path + ".tmp.npz", left=L, right=R, gt=G.astype(np.float16), ids=ids, truth=json.dumps(tr))
         os.replace(path + ".tmp.npz", path)
-    return Sequence(scene, rows, L, R, G, ids, tr)
+    return Sequence(scene, rows, L if images else None, R if images else None, G, ids, tr, heads)
 
 
 def match_rows(left, right, rows, cam: Camera, matcher: str, frame_seed: int):
@@ -144,6 +165,8 @@ def disparity_maps(seq: Sequence, matcher: str, cache: str | None = None):
         if os.path.exists(path):
             with np.load(path) as z:
                 return z["disparity"].astype(np.float32), float(z["seconds"])
+    if seq.left is None:
+        raise ValueError(f"the {matcher!r} matcher needs the images: load the sequence with images=True")
     out = np.zeros(seq.gt.shape, np.float32)
     bar = _bar(len(seq.left), f"{matcher} {seq.scene.name} {seq.scene.fps:g} fps")
     t0 = time.perf_counter()
@@ -173,13 +196,31 @@ def _tag(seq: Sequence, k: int, fd) -> None:
         det.tag = best
 
 
-def run_chain(seq: Sequence, maps: np.ndarray, detector: DetectorParams | None = None, policy=None):
-    """Per-frame outputs of the warning chain on a sequence's maps, with detections tagged by truth."""
-    chain = WarningChain(seq.scene.camera, seq.scene.fps, detector or DetectorParams(),
-                         **({"policy": policy} if policy else {}))
+def chain_camera(scene) -> Camera:
+    """What the warner is told of a scene's camera: focal length, baseline, image size; the pose is
+    the default glasses camera's (pitch, roll and height are for the ground estimate to find)."""
+    cam = scene.camera
+    base = Camera().scaled(cam.width, cam.height)
+    return dataclasses.replace(base, focal_px=cam.focal_px, baseline_m=cam.baseline_m)
+
+
+def run_chain(seq: Sequence, maps: np.ndarray, detector: DetectorParams | None = None, policy=None,
+              ground: str = "estimate"):
+    """Per-frame outputs of the warning chain on a sequence's maps, with detections tagged by truth.
+
+    ``ground``: ``estimate`` (the ground from the maps, no pose given), ``fixed`` (the default
+    glasses camera's pose, as the warner was before the ground estimate) or ``true`` (the scene's
+    own nominal camera, fixed)."""
+    if ground not in GROUNDS:
+        raise ValueError(f"ground must be one of {', '.join(GROUNDS)}, not {ground!r}")
+    cam = seq.scene.camera if ground == "true" else chain_camera(seq.scene)
+    chain = WarningChain(cam, seq.scene.fps, detector or DetectorParams(),
+                         estimate_ground=ground == "estimate", **({"policy": policy} if policy else {}))
     outs = []
     for k in range(len(maps)):
-        o = chain.step(maps[k], seq.rows, k / seq.scene.fps, seq.left[k], seq.right[k],
+        left = None if seq.left is None else seq.left[k]
+        right = None if seq.right is None else seq.right[k]
+        o = chain.step(maps[k], seq.rows, k / seq.scene.fps, left, right,
                        tagger=lambda fd, k=k: _tag(seq, k, fd))
         outs.append(o)
     return outs
@@ -254,6 +295,17 @@ def score(seq: Sequence, outs: list) -> dict:
             "kind_ok": bool(kinds) and float(np.mean(kinds)) >= 0.5,
             "warned_frames": int(warned[h.name].sum()), "tti_errors": [float(e) for e in errs],
             "side_ok": [bool(s) for s in sides]})
+    pe, he, measured = [], [], 0
+    for k, o in enumerate(outs):
+        g = getattr(o, "ground", None)
+        if g is None or seq.heads is None:
+            continue
+        pe.append(abs(g.pitch_deg - seq.heads[k]["pitch_deg"]))
+        he.append(100 * abs(g.height_m - seq.heads[k]["height_m"]))
+        measured += g.source == "measured"
+    res["ground"] = None if not pe else {
+        "pitch_err_deg": [round(float(v), 4) for v in pe], "height_err_cm": [round(float(v), 3) for v in he],
+        "measured": measured / len(pe)}
     false_runs = _runs(false_flags, fps)
     res["false_warnings"] = len(false_runs)
     res["false_warning_frames"] = int(false_flags.sum())
@@ -271,7 +323,16 @@ def _pool(results: list) -> dict:
     a_min = sum(r["seconds"] for r in results) / 60.0
     drops = [h for h in hz if h["kind"] == "drop-off"]
     overs = [h for h in hz if h["kind"] == "overhang"]
+    pe = [e for r in results if r.get("ground") for e in r["ground"]["pitch_err_deg"]]
+    he = [e for r in results if r.get("ground") for e in r["ground"]["height_err_cm"]]
+    ms = [r["ground"]["measured"] * len(r["ground"]["pitch_err_deg"]) for r in results if r.get("ground")]
     return {
+        "ground_pitch_err_deg": float(np.median(pe)) if pe else None,
+        "ground_pitch_err_p95_deg": float(np.percentile(pe, 95)) if pe else None,
+        "ground_height_err_cm": float(np.median(he)) if he else None,
+        "ground_height_err_p95_cm": float(np.percentile(he, 95)) if he else None,
+        "ground_measured": sum(ms) / len(pe) if pe else None,
+        "min_lead_s": float(min(leads)) if leads and len(leads) == len(hz) else None,
         "in_path": len(hz), "warned_2s": sum(h["warned_2s"] for h in hz),
         "median_lead_s": float(np.median(leads)) if leads else None,
         "median_tti_err": float(np.median(errs)) if errs else None,
@@ -289,19 +350,33 @@ def _fmt(v, spec, none="-"):
 
 
 def summary_table(rows: list) -> str:
-    head = ("| matcher | detector | fps | in-path warned >= 2 s | median lead s | median TTI error | "
-            "side correct | false warnings/min, corridor | false/min, all scenes | drop-offs | overhangs | "
-            "matcher s/frame |")
-    lines = [head, "|" + " --- |" * 12]
+    """The summary, one row per (matcher, detector, fps, head motion); the ground's columns when the
+    ground was estimated (pitch and height error: median / 95th percentile over all frames)."""
+    ground = any(r["pooled"].get("ground_pitch_err_deg") is not None for r in rows)
+    heads = any(r.get("head") for r in rows)
+    head = ("| matcher | detector | fps | " + ("head | " if heads else "") + "in-path warned >= 2 s | "
+            "median lead s | median TTI error | side correct | false warnings/min, corridor | "
+            "false/min, all scenes | drop-offs | overhangs | matcher s/frame |"
+            + (" ground pitch error deg | ground height error cm | ground measured |" if ground else ""))
+    lines = [head, "|" + " --- |" * (12 + heads + 3 * ground)]
     for r in rows:
         p = r["pooled"]
+        extra = []
+        if ground:
+            if p.get("ground_pitch_err_deg") is None:
+                extra = ["-", "-", "-"]
+            else:
+                extra = [f"{p['ground_pitch_err_deg']:.2f} / {p['ground_pitch_err_p95_deg']:.2f}",
+                         f"{p['ground_height_err_cm']:.1f} / {p['ground_height_err_p95_cm']:.1f}",
+                         f"{100 * p['ground_measured']:.0f} %"]
         lines.append("| " + " | ".join([
-            r["matcher"], r["rule"], f"{r['fps']:g}", f"{p['warned_2s']}/{p['in_path']}",
+            r["matcher"], r["rule"], f"{r['fps']:g}"] + ([r.get("head") or "-"] if heads else []) + [
+            f"{p['warned_2s']}/{p['in_path']}",
             _fmt(p["median_lead_s"], ".2f"),
             "-" if p["median_tti_err"] is None else f"{100 * p['median_tti_err']:.1f} %",
             "-" if p["side_correct"] is None else f"{100 * p['side_correct']:.1f} % of {p['warned_frames']}",
             _fmt(p["corridor_false_per_min"], ".1f"), _fmt(p["all_false_per_min"], ".1f"),
-            p["drop_offs"], p["overhangs"], _fmt(r["seconds_per_frame"], ".2f")]) + " |")
+            p["drop_offs"], p["overhangs"], _fmt(r["seconds_per_frame"], ".2f")] + extra) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -327,35 +402,43 @@ def detail_table(rows: list) -> str:
 
 def evaluate(matchers=("paper", "segment"), rules=("robust", "paper"), scenes=EVAL_SCENES, fps_list=EVAL_FPS,
              seed: int = 1, line_step: int = 4, cache: str | None = "build/warn-cache", camera=None,
-             max_frames: int | None = None, log=print) -> list:
-    """Run the evaluation; returns one row per (matcher, rule, fps) with pooled and per-sequence results."""
+             max_frames: int | None = None, log=print, heads=EVAL_HEADS, ground: str = "estimate") -> list:
+    """Run the evaluation; returns one row per (matcher, rule, fps, head motion) with pooled and
+    per-sequence results. ``heads`` are names of :data:`golden.scenes.HEAD_MOTIONS`, or None for the
+    scene's own camera pose (13.4 degrees down by default) and gait."""
     for m in matchers:
         if m not in MATCHERS:
             raise ValueError(f"unknown matcher {m!r}; matchers are {', '.join(MATCHERS)}")
+    for h in heads:
+        if h is not None and h not in HEAD_MOTIONS:
+            raise ValueError(f"unknown head motion {h!r}; head motions are {', '.join(HEAD_MOTIONS)}")
     out_rows = []
     seqs = []
-    for fi, fps in enumerate(fps_list):
-        for name in scenes:
-            seqs.append((name, _seq_seed(seed, fi), fps))
+    for head in heads:
+        for fi, fps in enumerate(fps_list):
+            for name in scenes:
+                seqs.append((name, _seq_seed(seed, fi), fps, head))
+    images = any(m != "truth" for m in matchers)
     per = {}
-    for name, s, fps in seqs:
+    for name, s, fps, head in seqs:
         seq = load_sequence(name, s, fps, line_step, cache, camera, max_frames,
-                            EVAL_DURATIONS.get((name, float(fps))))
+                            EVAL_DURATIONS.get((name, float(fps))), head=head, images=images)
         for m in matchers:
             maps, secs = disparity_maps(seq, m, cache)
             for rule in rules:
-                outs = run_chain(seq, maps, DetectorParams(rule=rule))
+                outs = run_chain(seq, maps, DetectorParams(rule=rule), ground=ground)
                 r = score(seq, outs)
-                per.setdefault((m, rule, fps), {"secs": [], "seqs": []})
-                per[(m, rule, fps)]["seqs"].append(r)
-                per[(m, rule, fps)]["secs"].append(secs)
+                per.setdefault((m, rule, fps, head), {"secs": [], "seqs": []})
+                per[(m, rule, fps, head)]["seqs"].append(r)
+                per[(m, rule, fps, head)]["secs"].append(secs)
             if log:
                 log(f"{seq.key} {m}: {secs:.2f} s/frame")
-    for (m, rule, fps), v in per.items():
-        out_rows.append({"matcher": m, "rule": rule, "fps": fps,
+    for (m, rule, fps, head), v in per.items():
+        out_rows.append({"matcher": m, "rule": rule, "fps": fps, "head": head, "ground": ground,
                          "seconds_per_frame": float(np.mean(v["secs"])),
                          "sequences": v["seqs"], "pooled": _pool(v["seqs"])})
     order = {m: i for i, m in enumerate(matchers)}
     rorder = {r: i for i, r in enumerate(rules)}
-    out_rows.sort(key=lambda r: (order[r["matcher"]], rorder[r["rule"]], r["fps"]))
+    horder = {h: i for i, h in enumerate(heads)}
+    out_rows.sort(key=lambda r: (order[r["matcher"]], rorder[r["rule"]], horder[r["head"]], r["fps"]))
     return out_rows
