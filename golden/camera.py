@@ -174,7 +174,8 @@ class Camera:
         ``cols`` (default: the centre column) matters only with a roll; rows and columns broadcast."""
         v = np.asarray(rows, dtype=np.float64)
         if not self.roll_deg:
-            return self.baseline_m * math.cos(self.pitch) / self.height_m * (v - self.horizon_row)
+            d = self.baseline_m * math.cos(self.pitch) / self.height_m * (v - self.horizon_row)
+            return d if cols is None else d + np.zeros(np.shape(cols))
         u = self.cx if cols is None else np.asarray(cols, dtype=np.float64)
         n = self.normal
         return self.baseline_m / self.height_m * (n[0] * (u - self.cx) + n[1] * (v - self.cy)

@@ -68,6 +68,7 @@ class GroundParams:
     plane_tol_px: float = 0.4         # plane refits: the tolerance's floor ...
     plane_tol_rel: float = 0.03       # ... growing with the disparity
     ransac_iters: int = 128
+    refit_widen: tuple = (1.0, 1.0, 0.7, 0.7)   # least-squares refits: band widths in tolerances
     ransac_points: int = 1000         # the plane hypotheses are scored on at most this many pixels
     min_support: float = 0.02         # inliers: this share of the candidates and of the grid ...
     min_rows: float = 0.10            # ... on this share of the map's rows
@@ -77,9 +78,9 @@ class GroundParams:
     roll_rate_deg_s: float = 10.0
     height_rate_m_s: float = 0.3
     # ... the measurement noise's floor ...
-    pitch_sigma_deg: float = 0.2
+    pitch_sigma_deg: float = 0.3
     roll_sigma_deg: float = 0.2
-    height_sigma_m: float = 0.01
+    height_sigma_m: float = 0.03
     # ... the prior's uncertainty, the gate and the restart
     prior_pitch_deg: float = 15.0
     prior_roll_deg: float = 5.0
@@ -255,8 +256,10 @@ def fit_ground(disparity: np.ndarray, rows, cam: Camera, params: GroundParams | 
         coef = _acquire(rr, dv, vv, uu, A, tol, rows, cam, p, rng, need)
         if isinstance(coef, GroundFit):
             return dataclasses.replace(coef, candidates=n_cand)
-    for _ in range(3):
-        inl = np.abs(A @ coef - dv) <= tol
+    # refits on the inliers, from a wider band down to the tolerance (a hypothesis a little off
+    # is pulled onto the whole floor first)
+    for widen in p.refit_widen:
+        inl = np.abs(A @ coef - dv) <= widen * tol
         if inl.sum() < 3:
             break
         coef, *_ = np.linalg.lstsq(A[inl], dv[inl], rcond=None)
@@ -366,6 +369,7 @@ class GroundEstimator:
         self.P = (scale * np.array([p.prior_pitch_deg, p.prior_roll_deg, p.prior_height_m])) ** 2
         self.q = np.array([p.pitch_rate_deg_s, p.roll_rate_deg_s, p.height_rate_m_s])
         self.r_floor = np.array([p.pitch_sigma_deg, p.roll_sigma_deg, p.height_sigma_m])
+        self.p_cap = np.array([10.0, 10.0, p.relock_height_m / p.gate_sigma]) ** 2
         self.last_t: float | None = None
         self.last_good_t: float | None = None
         self.refused: list = []     # (t, measurement) refused in a row
@@ -378,7 +382,8 @@ class GroundEstimator:
         dt = 1.0 / self.fps if self.last_t is None else max(t_s - self.last_t, 1e-3)
         self.last_t = t_s
         if self.last_good_t is not None:
-            self.P = self.P + (self.q * dt) ** 2   # predict: the head may have moved
+            # predict: the head may have moved; never so far that a lower floor passes the gate
+            self.P = np.minimum(self.P + (self.q * dt) ** 2, self.p_cap)
         predicted = None
         if self.last_good_t is not None or self.prior_given:
             predicted = tuple(self.x) + tuple(np.sqrt(self.P))

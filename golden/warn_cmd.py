@@ -8,8 +8,13 @@ Three ways in:
   first, then run on those files, and score the warnings against the scene's ground truth;
 * ``--evaluate``: every scene at 10 and 30 fps with each matcher; writes and prints the table.
 
-Outputs in ``OUT``: ``warnings.json`` (per frame: obstacles with bearing, distance, time to impact,
-kind; the two channels' tap rate and intensity), ``annotated.mp4`` (left image and disparity with the
+The ground (pitch, roll, camera height) is estimated in every frame from the disparity map
+(:mod:`golden.ground`); ``--horizon-row`` and ``--camera-height-m`` are only priors that start the
+estimate (``--ground fixed`` takes them, or the defaults, as the truth instead).
+
+Outputs in ``OUT``: ``warnings.json`` (per frame: the ground estimate; obstacles with bearing,
+distance, time to impact, kind and why each is warned or not; the two channels' tap rate and
+intensity), ``annotated.mp4`` (left image and disparity with the
 obstacle boxes, distance and time to impact, the two channels as bars; ``annotated.gif`` where no MP4
 encoder is available), ``strip.png`` (four annotated frames side by side) and ``warnings.wav`` (the
 same warnings as stereo taps). Nothing is left in ``OUT`` when the input is refused.
@@ -50,9 +55,16 @@ def add_parser(sub):
     cam = w.add_argument_group("camera (defaults: a 640x480 glasses camera, scaled to the frame size)")
     cam.add_argument("--focal-px", type=float, help="focal length in pixels of the frames (default 500)")
     cam.add_argument("--baseline-m", type=float, help="distance between the cameras in m (default 0.06)")
-    cam.add_argument("--camera-height-m", type=float, help="camera height above the floor in m (default 1.6)")
+    cam.add_argument("--camera-height-m", type=float,
+                     help="camera height above the floor in m: a prior for the ground estimate (default 1.6)")
     cam.add_argument("--horizon-row", type=float,
-                     help="image row of the horizon (default 120 of 480: looking 13.4 degrees down)")
+                     help="image row of the horizon: a prior for the ground estimate (default 120 of 480, "
+                          "looking 13.4 degrees down)")
+    cam.add_argument("--ground", default="estimate", choices=("estimate", "fixed"),
+                     help="estimate: the ground (pitch, roll, height) from every frame's map (default); "
+                          "fixed: the horizon row and camera height as given")
+    w.add_argument("--head", help="with --scene: the head's motion, one of level, pitched, bobbing, rolled "
+                                  "(default: the camera's own pitch and a light gait)")
     w.add_argument("--fps", type=float, help="frame rate (default: the video's, else 10)")
     w.add_argument("--line-step", type=int, default=4,
                    help="match every N-th line (default 4: full disparity resolution, a quarter of the "
@@ -62,6 +74,8 @@ def add_parser(sub):
     w.add_argument("--max-frames", type=int, help="stop after N frames")
     w.add_argument("--eval-scenes", help="with --evaluate: comma-separated scenes (default all)")
     w.add_argument("--eval-fps", default="10,30", help="with --evaluate: comma-separated frame rates")
+    w.add_argument("--eval-heads", default="level,pitched,bobbing,rolled",
+                   help="with --evaluate: comma-separated head motions ('none': the camera's own pose)")
     w.add_argument("--cache", default="build/warn-cache",
                    help="with --evaluate: folder for rendered frames and disparity maps ('' for none)")
     w.add_argument("--out", required=True, help="output folder")
@@ -228,6 +242,17 @@ def annotate(left_rows, disp_rows, rows, out, cam, vmax: float = 40.0) -> np.nda
             text = f"{name} silent"
         cv2.putText(bars, text, (x0 + 6, bar_h - 14), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1,
                     cv2.LINE_AA)
+    g = getattr(out, "ground", None)
+    if g is not None:
+        # the estimated horizon, tilted by the roll; green when measured in this frame, grey otherwise
+        slope = math.tan(math.radians(g.roll_deg))
+        y0 = g.horizon_row - slope * (0 - cam.cx)
+        y1 = g.horizon_row - slope * (w - 1 - cam.cx)
+        col = (0, 200, 0) if g.source == "measured" else (160, 160, 160)
+        if -h < y0 < 2 * h and -h < y1 < 2 * h:
+            cv2.line(left, (0, int(round(y0))), (w - 1, int(round(y1))), col, 1, cv2.LINE_AA)
+        text = f"ground {g.source}: pitch {g.pitch_deg:.1f} roll {g.roll_deg:+.1f} h {g.height_m:.2f} m"
+        cv2.putText(left, text, (8, 16), cv2.FONT_HERSHEY_SIMPLEX, scale, col, 1, cv2.LINE_AA)
     top = np.hstack([left, disp])
     cv2.putText(top, f"t = {out.t_s:.1f} s", (8, h - 10), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1,
                 cv2.LINE_AA)
@@ -284,14 +309,16 @@ def _progress(total, desc):
                 disable=os.environ.get("SEEING_EYE_PROGRESS", "1") == "0")
 
 
-def process(pairs, total, cam, fps, matcher, line_step, detector, stage, tagger=None, crop=0) -> dict:
+def process(pairs, total, cam, fps, matcher, line_step, detector, stage, tagger=None, crop=0,
+            ground: str = "estimate", prior_given: bool = False) -> dict:
     """Run the chain on (k, left, right) pairs; write warnings.json, the video, the strip, the WAV."""
     from .obstacles import DetectorParams
     from .warn_eval import match_rows
     from .warning import Policy, WarningChain, render_wav
 
     policy = Policy()
-    chain = WarningChain(cam, fps, DetectorParams(rule=detector), policy=policy)
+    chain = WarningChain(cam, fps, DetectorParams(rule=detector), policy=policy,
+                         estimate_ground=ground == "estimate", prior_given=prior_given)
     rows = np.arange(0, cam.height, line_step)
     video = _Video(stage, fps)
     frames, warns, times, keep, outs = [], [], [], [], []
@@ -370,10 +397,12 @@ def _run_pairs(args, first, pairs, count, fps, matcher, stage, source, tagger=No
     if args.horizon_row is None and cam.horizon_row >= cam.height:
         raise InputError("camera: the horizon row lies below the image")
     total = min(x for x in (count, args.max_frames) if x) if (count or args.max_frames) else None
+    prior = args.horizon_row is not None or args.camera_height_m is not None
     res = process(itertools.chain([first], pairs), total, cam, fps, matcher, args.line_step, args.detector,
-                  stage, tagger, crop)
+                  stage, tagger, crop, args.ground, prior)
     doc = {"input": source, "matcher": matcher, "detector": args.detector, "fps": fps,
-           "line_step": args.line_step, "camera": cam.describe(), "policy": res["policy"],
+           "line_step": args.line_step, "camera": cam.describe(),
+           "ground": {"mode": args.ground, "prior": "given" if prior else "default"}, "policy": res["policy"],
            "cropped_columns": crop, "frames": res["frames"]}
     if extra:
         doc.update(extra(res))
@@ -384,6 +413,12 @@ def _run_pairs(args, first, pairs, count, fps, matcher, stage, source, tagger=No
     warned = sum(1 for fr in res["frames"] if fr["warnings"])
     out = {"frames": n, "fps": fps, "matcher": matcher, "warned_frames": warned, "video": res["video"],
            "wav_taps": [res["wav"]["left_taps"], res["wav"]["right_taps"]]}
+    grounds = [fr["ground"] for fr in res["frames"] if "ground" in fr]
+    if grounds:
+        out["ground"] = {"measured_frames": sum(g["source"] == "measured" for g in grounds),
+                         "median_pitch_deg": round(float(np.median([g["pitch_deg"] for g in grounds])), 2),
+                         "median_roll_deg": round(float(np.median([g["roll_deg"] for g in grounds])), 2),
+                         "median_height_m": round(float(np.median([g["height_m"] for g in grounds])), 3)}
     if extra and "evaluation" in doc:
         out["evaluation"] = doc["evaluation"]["summary"]
     return out
@@ -401,17 +436,19 @@ def _parse_size(text):
 
 def _run_scene(args) -> int:
     from .pipeline import output_folder
-    from .scenes import SCENES, make_scene, write_sequence
+    from .scenes import HEAD_MOTIONS, SCENES, head_truth, make_scene, write_sequence
     from .warn_eval import Sequence, score
 
     if args.scene not in SCENES:
         raise InputError(f"--scene {args.scene!r}: choose one of {', '.join(SCENES)}")
+    if args.head is not None and args.head not in HEAD_MOTIONS:
+        raise InputError(f"--head {args.head!r}: choose one of {', '.join(HEAD_MOTIONS)}")
     if args.left or args.right:
         raise InputError("--scene renders its own frames: no --left/--right")
     w, h = _parse_size(args.size) if args.size else (640, 480)
     cam = _camera(args, w, h)
     fps = args.fps or 10.0
-    scene = make_scene(args.scene, args.seed, fps, camera=cam)
+    scene = make_scene(args.scene, args.seed, fps, camera=cam, head=args.head)
     if args.max_frames:
         scene = dataclasses.replace(scene, duration_s=min(scene.duration_s, (args.max_frames - 1) / fps))
     with output_folder(args.out) as stage:
@@ -425,7 +462,8 @@ def _run_scene(args) -> int:
             with np.load(os.path.join(fdir, "truth", f"{k:04d}.npz")) as z:
                 ids.append(z["ids"][rows])
         seq = Sequence(scene, rows, None, None, None, np.stack(ids),
-                       [fr["hazards"] for fr in meta["frames"]])
+                       [fr["hazards"] for fr in meta["frames"]],
+                       [head_truth(scene, k) for k in range(scene.n_frames)])
 
         def tagger(k, fd):
             from .warn_eval import _tag
@@ -440,6 +478,11 @@ def _run_scene(args) -> int:
             summ = {"false_warnings": sc["false_warnings"], "hazards": [
                 {k: h_[k] for k in ("name", "kind", "lead_s", "warned_2s", "kind_ok", "warned_frames")}
                 for h_ in sc["hazards"]]}
+            if sc.get("ground"):
+                g = sc["ground"]
+                summ["ground"] = {"median_pitch_err_deg": round(float(np.median(g["pitch_err_deg"])), 3),
+                                  "median_height_err_cm": round(float(np.median(g["height_err_cm"])), 2),
+                                  "measured": round(g["measured"], 3)}
             return {"evaluation": {"summary": summ, "detail": sc}, "scene": scene.describe()}
 
         summary = _run_pairs(args, first, pairs, fl.count, fps, args.matcher, stage,
@@ -451,7 +494,7 @@ def _run_scene(args) -> int:
 
 def _run_evaluate(args) -> int:
     from .pipeline import output_folder
-    from .scenes import SCENES
+    from .scenes import HEAD_MOTIONS, SCENES
     from .warn_eval import MATCHERS, detail_table, evaluate, summary_table
 
     matchers = tuple(m.strip() for m in (args.matcher or "paper,segment").split(",") if m.strip())
@@ -468,6 +511,12 @@ def _run_evaluate(args) -> int:
         raise InputError(f"--eval-fps {args.eval_fps!r}: comma-separated numbers") from None
     if not all(f > 0 for f in fps_list):
         raise InputError(f"--eval-fps {args.eval_fps!r}: frame rates must be positive")
+    heads = tuple(h.strip() for h in args.eval_heads.split(",") if h.strip())
+    bad = [h for h in heads if h != "none" and h not in HEAD_MOTIONS]
+    if bad or not heads:
+        raise InputError(f"--eval-heads {args.eval_heads!r}: head motions are {', '.join(HEAD_MOTIONS)} "
+                         "(or none)")
+    heads = tuple(None if h == "none" else h for h in heads)
     cam = None
     if any(getattr(args, o) is not None for o in ("focal_px", "baseline_m", "camera_height_m",
                                                   "horizon_row")):
@@ -476,7 +525,7 @@ def _run_evaluate(args) -> int:
         rows = evaluate(matchers=matchers, rules=("robust", "paper", "percentile"), scenes=scenes,
                         fps_list=fps_list, seed=args.seed, line_step=args.line_step,
                         cache=args.cache or None, camera=cam, max_frames=args.max_frames,
-                        log=lambda s: print(s, file=sys.stderr))
+                        log=lambda s: print(s, file=sys.stderr), heads=heads, ground=args.ground)
         table = summary_table(rows)
         with open(os.path.join(stage, "evaluation.md"), "w") as f:
             f.write(table + "\n" + detail_table(rows))

@@ -1,0 +1,216 @@
+"""golden.ground: the floor plane of every frame from the disparity map, on rendered scenes and on
+hand-made maps; and the warning chain on a moving head, given no pose at all.
+
+Rendered scenes here use the renderer's exact disparity with Gaussian noise and outliers added (a
+matcher's errors, without the minutes of the golden matcher), at the default 640x480 camera, every
+4th line, with scene seeds that were not used to design the estimate (seed 100 was)."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from golden.camera import Camera
+from golden.ground import GroundEstimator, GroundParams, _plane_of, fit_ground, plane_to_pose
+from golden.obstacles import DetectorParams
+from golden.scenes import head_truth, make_scene, render
+from golden.warn_eval import Sequence, chain_camera, run_chain, score, truth
+
+CAM = Camera()
+ROWS = np.arange(0, 480, 4)
+
+
+def noisy(disparity, rng, sigma=0.3, outliers=0.05):
+    """A matcher's map from the exact one: Gaussian noise, a share of wild values, NaN where nothing."""
+    d = np.where(disparity > 0, disparity, np.nan).astype(np.float32)
+    d = d + rng.normal(0, sigma, d.shape).astype(np.float32)
+    wild = rng.random(d.shape) < outliers
+    d[wild] = rng.uniform(0, 40, int(wild.sum()))
+    return d
+
+
+def pose_camera(pitch_deg, roll_deg=0.0, height_m=1.6):
+    return dataclasses.replace(CAM, horizon_row=CAM.cy - CAM.focal_px * math.tan(math.radians(pitch_deg)),
+                               roll_deg=roll_deg, height_m=height_m)
+
+
+def floor_map(cam, rows=ROWS):
+    d = cam.floor_disparity(rows[:, None], np.arange(cam.width)[None, :]).astype(np.float32)
+    d[d <= 0.3] = np.nan
+    return d
+
+
+# ---- geometry ---------------------------------------------------------------------------------
+@pytest.mark.parametrize("pitch, roll, height", [(0.0, 0.0, 1.6), (13.4, 0.0, 1.6), (20.0, 4.0, 1.2),
+                                                 (-5.0, -3.0, 2.0)])
+def test_plane_and_pose_are_inverse(pitch, roll, height):
+    a, b, c = _plane_of(pitch, roll, height, CAM)
+    assert plane_to_pose(a, b, c, CAM) == pytest.approx((pitch, roll, height), abs=1e-9)
+    # the camera's own floor is that plane
+    cam = pose_camera(pitch, roll, height)
+    u, v = np.array([10.0, 320.0, 600.0]), np.array([470.0, 400.0, 300.0])
+    assert cam.floor_disparity(v, u) == pytest.approx(a * (u - cam.cx) + b * (v - cam.cy) + c, abs=1e-9)
+
+
+def test_rolled_camera_sees_the_floor_at_height_zero():
+    cam = pose_camera(10.0, 5.0)
+    d = floor_map(cam)
+    x, fwd, h = cam.points(d, ROWS)
+    ok = np.isfinite(d)
+    assert ok.sum() > 20000 and np.allclose(h[ok], 0.0, atol=1e-6)
+    u, v, dd = cam.project(np.array([0.5, -0.4]), np.array([3.0, 6.0]), np.array([0.0, 0.9]))
+    x2, f2, h2 = cam.points(np.diag(dd), v, u)
+    assert np.allclose(np.diag(x2), [0.5, -0.4]) and np.allclose(np.diag(h2), [0.0, 0.9])
+
+
+def test_camera_refuses_a_roll_beyond_30_degrees():
+    from golden.camera import CameraError
+
+    with pytest.raises(CameraError, match="roll must be within"):
+        Camera(roll_deg=45.0)
+
+
+# ---- one frame --------------------------------------------------------------------------------
+@pytest.mark.parametrize("pitch, roll", [(0.0, 0.0), (10.0, 0.0), (20.0, 0.0), (8.0, 4.0), (12.0, -3.0)])
+def test_ground_of_rendered_frames(pitch, roll, rng):
+    """Pitch 0, 10 and 20 degrees down and rolled heads, in three stretches of four frames of a
+    hallway with a bin ahead (the walker's gait moves the head from frame to frame): pitch and roll
+    within 0.6 degrees and the height within 2.5 cm in the median frame, within 1.5 degrees and
+    6 cm in every frame (the first of a stretch, with no history, within 2.5 degrees and 15 cm: a
+    level camera sees the floor only in the lower half of the image, at small disparities)."""
+    sc = make_scene("bin", seed=7, camera=pose_camera(pitch, roll))
+    errs = []
+    for start in (0, sc.n_frames // 2, sc.n_frames - 6):
+        est = GroundEstimator(CAM, sc.fps)
+        for k in range(start, start + 4):
+            fr = render(sc, k, ROWS, supersample=1, images=False)
+            d = noisy(fr.disparity, rng)
+            g = est.update(d, ROWS, k / sc.fps)
+            want = head_truth(sc, k)
+            assert g.source == "measured", g.reason
+            e = (abs(g.pitch_deg - want["pitch_deg"]), abs(g.roll_deg - want["roll_deg"]),
+                 abs(g.height_m - want["height_m"]))
+            limit = (2.5, 2.5, 0.15) if k == start else (1.5, 1.5, 0.06)
+            assert np.all(np.array(e) <= limit), (k, e)
+            errs.append(e)
+        fit = fit_ground(d, ROWS, CAM, seed=k)
+        assert fit.ok and 0 < fit.sigma[0] < 0.5 and fit.inliers > 500
+    assert np.all(np.median(errs, axis=0) <= (0.6, 0.6, 0.025)), np.median(errs, axis=0)
+
+
+def test_a_wall_is_not_a_ground():
+    """A wall filling the view (a plane 1.2 m ahead) is refused: its normal is no floor's."""
+    d = np.full((len(ROWS), 640), CAM.fb / 1.2, np.float32)
+    fit = fit_ground(d + np.float32(0.01) * np.arange(640, dtype=np.float32)[None, :] / 640, ROWS, CAM)
+    assert not fit.ok and fit.why
+    assert not fit_ground(np.full((len(ROWS), 640), np.nan, np.float32), ROWS, CAM).ok
+
+
+# ---- over frames: smoothing, fallback, gate ---------------------------------------------------
+def test_wall_fills_the_view_falls_back_to_the_last_good_estimate(rng):
+    est = GroundEstimator(CAM, 10.0)
+    wall = np.full((len(ROWS), 640), CAM.fb / 0.8, np.float32)
+    g = est.update(wall, ROWS, 0.0)
+    assert g.source == "prior" and g.pitch_deg == pytest.approx(CAM.pitch_deg) and g.confidence == 0
+    floor = pose_camera(9.0, 2.0, 1.7)
+    for k in range(1, 5):
+        d = floor_map(floor) + rng.normal(0, 0.2, (len(ROWS), 640)).astype(np.float32)
+        g = est.update(d, ROWS, k / 10)
+        assert g.source == "measured" and g.confidence > 0.5
+    good = (g.pitch_deg, g.roll_deg, g.height_m)
+    assert good == pytest.approx((9.0, 2.0, 1.7), abs=0.3)
+    for k in range(5, 30):   # 2.5 s of wall: the last good estimate, and the record says so
+        g = est.update(wall, ROWS, k / 10)
+        assert g.source == "fallback" and g.confidence == 0 and g.reason
+        assert (g.pitch_deg, g.roll_deg, g.height_m) == pytest.approx(good)
+    rec = g.as_dict()
+    assert rec["source"] == "fallback" and rec["age_s"] == pytest.approx(2.5) and "reason" in rec
+    g = est.update(floor_map(floor), ROWS, 3.0)
+    assert g.source == "measured"
+
+
+def test_a_lower_floor_beyond_an_edge_is_refused_not_taken():
+    """Beyond a stair's edge the floor is 0.6 m lower: a parallel plane, refused by the gate for as
+    long as it lasts (a drop-off, not a new ground); a changed pitch is taken after relock_s."""
+    est = GroundEstimator(CAM, 10.0, GroundParams())
+    near = pose_camera(12.0)
+    for k in range(5):
+        assert est.update(floor_map(near), ROWS, k / 10).source == "measured"
+    lower = floor_map(dataclasses.replace(near, height_m=2.2))
+    for k in range(5, 40):
+        g = est.update(lower, ROWS, k / 10)
+        assert g.source == "fallback" and g.height_m == pytest.approx(1.6, abs=0.01)
+    assert "height" in g.reason
+    # after 3.5 s without a ground the pitch may have changed a lot, the height not: a nod of 18
+    # degrees is taken at once
+    assert est.update(floor_map(pose_camera(30.0)), ROWS, 4.0).source == "measured"
+
+
+def test_a_sudden_change_of_pitch_is_taken_once_it_lasts():
+    est = GroundEstimator(CAM, 10.0)
+    for k in range(5):
+        assert est.update(floor_map(pose_camera(12.0)), ROWS, k / 10).source == "measured"
+    # the glasses pushed down by 18 degrees between two frames: refused at first (no head turns
+    # that fast), then taken once it has lasted relock_s
+    tilted = floor_map(pose_camera(30.0))
+    sources = [est.update(tilted, ROWS, 0.5 + k / 10).source for k in range(20)]
+    assert sources[0] == "fallback" and sources[-1] == "measured"
+    assert est.x[0] == pytest.approx(30.0, abs=0.2)
+
+
+def test_a_bobbing_head_is_followed_not_smoothed_away(rng):
+    """Pitch 10 +- 4 degrees at 1.8 Hz seen at 10 fps: the filtered pitch stays within 0.5 degrees."""
+    est = GroundEstimator(CAM, 10.0)
+    errs = []
+    for k in range(30):
+        t = k / 10
+        pitch = 10 + 4 * math.sin(2 * math.pi * 1.8 * t)
+        d = floor_map(pose_camera(pitch, 0.0, 1.6 + 0.03 * math.sin(2 * math.pi * 1.8 * t)))
+        g = est.update(d + rng.normal(0, 0.3, d.shape).astype(np.float32), ROWS, t)
+        errs.append(abs(g.pitch_deg - pitch))
+    assert max(errs[1:]) < 0.5
+
+
+# ---- the chain on a moving head, told nothing of the pose ---------------------------------------
+def sequence(name, head, seed, duration_s=None):
+    sc = make_scene(name, seed=seed, fps=10.0, head=head, duration_s=duration_s)
+    rng = np.random.default_rng(seed)
+    frames = [render(sc, k, ROWS, supersample=1, images=False) for k in range(sc.n_frames)]
+    seq = Sequence(sc, ROWS, None, None, None, np.stack([f.ids for f in frames]),
+                   [truth(sc, k, f.ids) for k, f in enumerate(frames)],
+                   [head_truth(sc, k) for k in range(sc.n_frames)])
+    return seq, np.stack([noisy(f.disparity, rng, 0.25, 0.03) for f in frames])
+
+
+@pytest.mark.parametrize("head", ["level", "pitched", "bobbing"])
+def test_no_warning_on_the_clear_corridor(head):
+    seq, maps = sequence("corridor", head, 21, duration_s=4.0)
+    assert chain_camera(seq.scene).horizon_row == 120.0   # the chain is told no pose
+    outs = run_chain(seq, maps, DetectorParams())
+    res = score(seq, outs)
+    assert res["false_warnings"] == 0 and not any(o.warning.warnings for o in outs)
+    assert res["ground"]["measured"] > 0.9 and float(np.median(res["ground"]["pitch_err_deg"])) < 1.0
+
+
+@pytest.mark.parametrize("name, head", [("bin", "bobbing"), ("person", "level")])
+def test_in_path_obstacle_warned_in_time(name, head):
+    """Warned at least 2 s before impact (the goal is 3 s; the policy starts at 4 s) and until the
+    end, with a median time-to-impact error of at most 15 %."""
+    seq, maps = sequence(name, head, 23)
+    outs = run_chain(seq, maps, DetectorParams())
+    res = score(seq, outs)
+    (hz,) = res["hazards"]
+    assert hz["warned_2s"] and hz["lead_s"] >= 3.0, hz["lead_s"]
+    assert float(np.median(hz["tti_errors"])) <= 0.15
+    assert res["false_warnings"] == 0
+    # every warned frame of the record says why
+    rec = outs[-1].as_dict(len(outs) - 1)
+    assert rec["ground"]["source"] in ("measured", "fallback")
+    assert any(o["warned"] and o["reason"].startswith("warned") for o in rec["obstacles"])
+
+
+def test_doorway_is_passed_without_a_warning():
+    seq, maps = sequence("doorway", "rolled", 25)
+    res = score(seq, run_chain(seq, maps, DetectorParams()))
+    assert res["hazards"] == [] and res["false_warnings"] == 0
