@@ -267,8 +267,7 @@ def _cuts(d: np.ndarray, p: DetectorParams) -> np.ndarray:
     """Pixels beside a disparity jump (to a 4-neighbour) larger than the relative threshold."""
     cut = np.zeros(d.shape, bool)
     for axis in (0, 1):
-        a = np.take(d, range(0, d.shape[axis] - 1), axis=axis)
-        b = np.take(d, range(1, d.shape[axis]), axis=axis)
+        a, b = (d[:-1], d[1:]) if axis == 0 else (d[:, :-1], d[:, 1:])
         thr = np.maximum(p.depth_jump_px, p.depth_jump * np.maximum(a, b))
         with np.errstate(invalid="ignore"):
             j = np.abs(a - b) > thr
@@ -391,7 +390,9 @@ def _robust_detect(d, rows, cam: Camera, p: DetectorParams, left=None, right=Non
         # the near edge: where the floor stops, i.e. the floor distance at the region's lower rim
         part = sel & (np.abs(x) <= p.corridor_m) if det.in_path else sel
         rr, cc = np.nonzero(part)
-        rim = np.array([rows[rr[cc == c]].max() for c in np.unique(cc)])
+        low = np.full(d.shape[1], -1, np.int64)   # each column's lowest row of the region
+        np.maximum.at(low, cc, rows[rr])
+        rim = low[low >= 0]
         edge_row = float(np.percentile(rim, 75)) + step / 2.0
         edge_col = float(np.median(cc)) if cam.roll_deg else None
         det.distance_m = float(cam.floor_distance(min(edge_row, cam.height - 1), edge_col))
@@ -427,9 +428,9 @@ def _describe(sel, kind, rows, x, fwd, h, cam: Camera, p: DetectorParams, step: 
     fn = float(np.median(fs_[band]))
     if not (math.isfinite(dist) and dist > 0):
         return None
+    h_lo, h_hi = np.percentile(hs, [5, 95])
     return Detection(kind, dist, xn, float(math.degrees(math.atan2(xn, max(fn, 1e-3)))), bool(in_path),
-                     box, int(sw.sum()) * step, float(np.percentile(hs, 5)),
-                     float(np.percentile(hs, 95)), bool(bottom.any()), 0)
+                     box, int(sw.sum()) * step, float(h_lo), float(h_hi), bool(bottom.any()), 0)
 
 
 def detect(disparity: np.ndarray, cam: Camera, rows=None, params: DetectorParams | None = None,
