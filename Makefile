@@ -15,7 +15,7 @@ RIGHT     ?=
 WAVES     ?=
 JOBS      ?= 2
 
-.PHONY: install test test-all lint evaluate demo sim sim-icarus warn-soak verilog ise synth clean
+.PHONY: install test test-all lint evaluate demo sim sim-icarus warn-soak bench-warner verilog ise synth clean
 
 install: $(STAMP)
 
@@ -49,9 +49,14 @@ sim: $(STAMP)
 sim-icarus: $(STAMP)
 	$(MAKE) sim SIM=icarus OUT=$(or $(OUT),build/sim-icarus)
 
-# False-warning soak: the clear corridor at 8 unseen seeds, 4 minutes of walking (about 40 min).
+# False-warning soak: the clear corridor at 8 unseen seeds with 4 head motions (level, pitched,
+# bobbing, rolled), 16 minutes of walking (about 3 h with the segment GA on 2 cores).
 warn-soak: $(STAMP)
 	$(BIN)/python scripts/warn_soak.py --seeds 2-9 --out build/warn-soak
+
+# The warner's own time per 640x480 frame (everything after the disparity map), one core.
+bench-warner: $(STAMP)
+	$(BIN)/python scripts/bench_warner.py
 
 verilog: $(STAMP)
 	$(BIN)/seeing-eye verilog --mode $(MODE) --out build/verilog

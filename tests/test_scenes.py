@@ -8,7 +8,17 @@ import pytest
 
 from golden.camera import Camera
 from golden.obstacles import match_confidence
-from golden.scenes import SCENES, TEXTURES, make_scene, render, texture, truth, write_sequence
+from golden.scenes import (
+    HEAD_MOTIONS,
+    SCENES,
+    TEXTURES,
+    head_truth,
+    make_scene,
+    render,
+    texture,
+    truth,
+    write_sequence,
+)
 
 SMALL = Camera().scaled(160, 120)
 
@@ -64,12 +74,15 @@ def test_hazard_tracks(name):
     if name == "corridor":
         assert inpath == [] and sc.duration_s == 20.0
         return
+    if name == "doorway":  # passed through: nothing in the path, the walk ends beyond the door
+        assert inpath == [] and sc.duration_s > 6.0 / 1.2
+        return
     (k,) = inpath
     assert first[k]["tti_s"] > 4.5 and last[k]["tti_s"] == pytest.approx(0.5, abs=0.11)
     d0, d1 = first[k]["distance_m"], truth(sc, 10)[k]["distance_m"]
     assert d0 - d1 == pytest.approx(1.2, abs=1e-6)  # 1.2 m/s for 1 s
     assert first[k]["kind"] == {"bin": "obstacle", "wall": "obstacle", "branch": "overhang",
-                                "step": "drop-off"}[name]
+                                "step": "drop-off", "person": "obstacle"}[name]
 
 
 def test_hazard_is_seen_where_the_ids_say():
@@ -104,3 +117,36 @@ def test_bad_scene_refused():
     with pytest.raises(ValueError, match="fps must be positive"):
         make_scene("bin", fps=0)
     assert math.isfinite(make_scene("bin").duration_s)
+
+
+@pytest.mark.parametrize("head", sorted(HEAD_MOTIONS))
+def test_head_motions_move_the_floor_as_the_camera_model_says(head):
+    """With any head motion the rendered floor is exactly the floor plane of the camera at the
+    frame's true pose (head_truth): pitch, roll and height."""
+    import dataclasses
+
+    sc = make_scene("corridor", seed=4, camera=SMALL, head=head)
+    for k in (0, 3):
+        fr = render(sc, k, images=False)
+        ht = head_truth(sc, k)
+        cam = dataclasses.replace(SMALL, horizon_row=ht["horizon_row"], roll_deg=ht["roll_deg"],
+                                  height_m=ht["height_m"])
+        rr, cc = np.nonzero(fr.ids == 0)
+        assert len(rr) > 1000
+        assert np.allclose(fr.disparity[rr, cc], cam.floor_disparity(rr, cc), atol=1e-3)
+    lo, hi = {"level": (-1, 1), "pitched": (2, 21), "bobbing": (5, 15), "rolled": (4, 16)}[head]
+    pitches = [head_truth(sc, k)["pitch_deg"] for k in range(10)]
+    assert lo <= min(pitches) and max(pitches) <= hi
+    if head == "rolled":
+        assert 1.0 <= abs(head_truth(sc, 0)["roll_deg"]) <= 6.0
+    if head == "bobbing":
+        assert max(pitches) - min(pitches) > 5.0 and sc.bob_m == 0.03
+
+
+def test_new_scenes_keep_the_old_ones():
+    """Adding scenes does not change the others: each draws from its own stream."""
+    sc = make_scene("wall", seed=3)
+    assert sc.description.startswith("wall on the")
+    assert make_scene("wall", seed=3).description == sc.description
+    with pytest.raises(ValueError, match="unknown head motion 'nod'"):
+        make_scene("bin", head="nod")
