@@ -71,17 +71,10 @@ def main(argv=None) -> int:
     sc, rows, frames = maps_of(args)
     cam = Camera()
     p = DetectorParams()
-    # the whole chain, frame by frame (each pass a fresh chain: the tracks and the ground start over)
-    per_pass = []
-    for _ in range(args.repeat):
-        chain = WarningChain(cam, sc.fps)
-        ts = []
-        for t, d, left, right in frames:
-            c0 = time.process_time()
-            chain.step(d, rows, t, left, right)
-            ts.append(time.process_time() - c0)
-        per_pass.append(ts)
-    best = np.min(np.array(per_pass), axis=0) * 1000
+    # a warm-up pass (first calls allocate, load and fill caches), not counted
+    warm = WarningChain(cam, sc.fps)
+    for t, d, left, right in frames:
+        warm.step(d, rows, t, left, right)
     # the stages, for the record
     stages = {"trusted": [], "ground": [], "detect": [], "track+policy": []}
     est, tracker, policy = GroundEstimator(cam, sc.fps), Tracker(sc.fps), WarningPolicy()
@@ -97,6 +90,17 @@ def main(argv=None) -> int:
         c4 = time.process_time()
         for name, v in zip(stages, (c1 - c0, c2 - c1, c3 - c2, c4 - c3)):
             stages[name].append(1000 * v)
+    # the whole chain, frame by frame (each pass a fresh chain: the tracks and the ground start over)
+    per_pass = []
+    for _ in range(args.repeat):
+        chain = WarningChain(cam, sc.fps)
+        ts = []
+        for t, d, left, right in frames:
+            c0 = time.process_time()
+            chain.step(d, rows, t, left, right)
+            ts.append(time.process_time() - c0)
+        per_pass.append(ts)
+    best = np.min(np.array(per_pass), axis=0) * 1000
     res = {"frames": len(frames), "size": "640x480", "line_step": args.line_step, "matcher": args.matcher,
            "median_ms": round(float(np.median(best)), 2), "p90_ms": round(float(np.percentile(best, 90)), 2),
            "max_ms": round(float(best.max()), 2),
