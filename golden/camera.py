@@ -140,7 +140,12 @@ class Camera:
         """Depth along the optical axis (m) of a disparity (px); inf where d <= 0, NaN stays NaN."""
         d = np.asarray(disparity, dtype=np.float64)
         with np.errstate(divide="ignore", invalid="ignore"):
-            return np.where(d > 0, self.fb / np.where(d > 0, d, 1.0), np.where(np.isnan(d), np.nan, np.inf))
+            z = self.fb / d
+            if z.ndim:
+                z[d <= 0] = np.inf
+            elif d <= 0:
+                z = np.float64(np.inf)
+        return z
 
     def disparity_of_depth(self, depth):
         return self.fb / np.asarray(depth, dtype=np.float64)
