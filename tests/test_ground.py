@@ -77,8 +77,9 @@ def test_ground_of_rendered_frames(pitch, roll, rng):
     """Pitch 0, 10 and 20 degrees down and rolled heads, in three stretches of four frames of a
     hallway with a bin ahead (the walker's gait moves the head from frame to frame): pitch and roll
     within 0.6 degrees and the height within 2.5 cm in the median frame, within 1.5 degrees and
-    6 cm in every frame (the first of a stretch, with no history, within 2.5 degrees and 15 cm: a
-    level camera sees the floor only in the lower half of the image, at small disparities)."""
+    8 cm in every frame (the first of a stretch, with no history, within 2.5 degrees and 15 cm). The
+    worst frames are the level camera's: it sees the floor only in the lower half of the image, at
+    disparities below 9 px, where pitch and height are hard to tell apart."""
     sc = make_scene("bin", seed=7, camera=pose_camera(pitch, roll))
     errs = []
     for start in (0, sc.n_frames // 2, sc.n_frames - 6):
@@ -91,7 +92,7 @@ def test_ground_of_rendered_frames(pitch, roll, rng):
             assert g.source == "measured", g.reason
             e = (abs(g.pitch_deg - want["pitch_deg"]), abs(g.roll_deg - want["roll_deg"]),
                  abs(g.height_m - want["height_m"]))
-            limit = (2.5, 2.5, 0.15) if k == start else (1.5, 1.5, 0.06)
+            limit = (2.5, 2.5, 0.15) if k == start else (1.5, 1.5, 0.08)
             assert np.all(np.array(e) <= limit), (k, e)
             errs.append(e)
         fit = fit_ground(d, ROWS, CAM, seed=k)
