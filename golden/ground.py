@@ -31,8 +31,11 @@ measurement noise is the fit's standard error with a floor), and gates them: a m
 than ``gate_sigma`` standard deviations from the prediction is refused (a lower floor beyond a stair,
 a wall). When the ground is not measured, or refused, the estimate is the last good one, marked
 ``source="fallback"``; before any measurement it is the prior (the camera the user gave, or the
-default glasses camera), ``source="prior"``. Measurements refused for ``relock_s`` in a row that
-agree with each other restart the filter (the glasses were put on differently).
+default glasses camera), ``source="prior"``. Once locked, a measured height more than
+``max_height_step_m`` (0.1 m) from the estimate is refused outright: the wearer's eye height does
+not jump, so that plane is a stair's tread or the floor beyond a kerb (a drop-off), not the ground.
+Measurements refused for ``relock_s`` in a row that agree with each other (and keep the height)
+restart the filter (the glasses were pushed up or down).
 """
 
 from __future__ import annotations
@@ -86,9 +89,12 @@ class GroundParams:
     prior_roll_deg: float = 5.0
     prior_height_m: float = 0.4
     gate_sigma: float = 4.0
+    max_sigma_pitch_deg: float = 4.0  # the prediction's uncertainty is capped (the gate with it)
+    max_sigma_roll_deg: float = 2.0
     relock_s: float = 1.5
-    relock_height_m: float = 0.3      # ... onto a ground at most this much higher or lower (a lower
-                                      # floor beyond a stair's edge is a drop-off, not the ground)
+    relock_height_m: float = 0.1      # ... onto a ground at most this much higher or lower
+    max_height_step_m: float = 0.1    # a measured height this far from the estimate is refused: the
+                                      # floor beyond a stair's edge or a tread is a drop-off, not the ground
 
     def __post_init__(self):
         if not (isinstance(self.col_step, int) and self.col_step >= 1):
@@ -369,7 +375,10 @@ class GroundEstimator:
         self.P = (scale * np.array([p.prior_pitch_deg, p.prior_roll_deg, p.prior_height_m])) ** 2
         self.q = np.array([p.pitch_rate_deg_s, p.roll_rate_deg_s, p.height_rate_m_s])
         self.r_floor = np.array([p.pitch_sigma_deg, p.roll_sigma_deg, p.height_sigma_m])
-        self.p_cap = np.array([10.0, 10.0, p.relock_height_m / p.gate_sigma]) ** 2
+        # while the ground is unseen the gate widens only so far: 16 degrees of pitch, 8 of roll (a
+        # steeper plane is a stair's or a ramp's, not a nod's; a real change is taken by the restart)
+        self.p_cap = np.array([p.max_sigma_pitch_deg, p.max_sigma_roll_deg,
+                               p.max_height_step_m / p.gate_sigma]) ** 2
         self.last_t: float | None = None
         self.last_good_t: float | None = None
         self.refused: list = []     # (t, measurement) refused in a row
@@ -395,6 +404,8 @@ class GroundEstimator:
             R = np.maximum(np.nan_to_num(np.array(fit.sigma), nan=1e9), self.r_floor) ** 2
             innov = z - self.x
             gate = np.abs(innov) <= p.gate_sigma * np.sqrt(self.P + R)
+            if self.last_good_t is not None:
+                gate[2] &= abs(innov[2]) <= p.max_height_step_m
             if gate.all():
                 K = self.P / (self.P + R)
                 self.x = self.x + K * innov
@@ -407,7 +418,7 @@ class GroundEstimator:
             self.refused = [e for e in self.refused if e[0] > t_s - p.relock_s - 1e-9]
             span = self.refused[-1][0] - self.refused[0][0]
             zs = np.array([e[1] for e in self.refused])
-            agree = (zs.max(axis=0) - zs.min(axis=0)) <= p.gate_sigma * np.sqrt(self.q ** 2 * span ** 2 + R)
+            agree = (zs.max(axis=0) - zs.min(axis=0)) <= p.gate_sigma * np.sqrt(self.p_cap + R)
             near = abs(z[2] - self.x[2]) <= p.relock_height_m
             if span >= p.relock_s - 0.5 / self.fps and agree.all() and near:
                 self.x, self.P = z, R

@@ -143,9 +143,13 @@ def test_a_lower_floor_beyond_an_edge_is_refused_not_taken():
         g = est.update(lower, ROWS, k / 10)
         assert g.source == "fallback" and g.height_m == pytest.approx(1.6, abs=0.01)
     assert "height" in g.reason
-    # after 3.5 s without a ground the pitch may have changed a lot, the height not: a nod of 18
-    # degrees is taken at once
-    assert est.update(floor_map(pose_camera(30.0)), ROWS, 4.0).source == "measured"
+    # the stair's treads, 0.15 m apart, are no ground either
+    for k in range(40, 60):
+        tread = floor_map(dataclasses.replace(near, height_m=1.6 + 0.15 * (1 + (k - 40) // 7)))
+        assert est.update(tread, ROWS, k / 10).source == "fallback"
+    # a steep plane (a ramp's, a stair's) is not a nod even after seconds without a ground
+    assert est.update(floor_map(pose_camera(30.0)), ROWS, 6.0).source == "fallback"
+    assert est.update(floor_map(near), ROWS, 6.1).source == "measured"
 
 
 def test_a_sudden_change_of_pitch_is_taken_once_it_lasts():
