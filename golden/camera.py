@@ -137,8 +137,10 @@ class Camera:
 
     # ---- geometry ------------------------------------------------------------------------------
     def depth(self, disparity):
-        """Depth along the optical axis (m) of a disparity (px); inf where d <= 0, NaN stays NaN."""
-        d = np.asarray(disparity, dtype=np.float64)
+        """Depth along the optical axis (m) of a disparity (px); inf where d <= 0, NaN stays NaN
+        (float64, or float32 for a float32 map)."""
+        d = np.asarray(disparity)
+        d = d if d.dtype == np.float32 else d.astype(np.float64)
         with np.errstate(divide="ignore", invalid="ignore"):
             z = self.fb / d
             if z.ndim:
@@ -150,19 +152,20 @@ class Camera:
     def disparity_of_depth(self, depth):
         return self.fb / np.asarray(depth, dtype=np.float64)
 
-    def points(self, disparity, rows=None, cols=None):
+    def points(self, disparity, rows=None, cols=None, dtype=np.float64):
         """(x, forward, height) in metres of every pixel of a disparity map.
 
         ``rows`` are the image rows of the map's rows (default 0 .. H-1), ``cols`` its columns. The
         map is on the left camera's grid; ``x`` is measured from the middle of the rig, ``forward``
-        and ``height`` from the left camera (the two differ by millimetres under a roll).
+        and ``height`` from the left camera (the two differ by millimetres under a roll). ``dtype``
+        of the results (float32: half the memory traffic, for the warner's per-frame work).
         """
-        d = np.asarray(disparity, dtype=np.float64)
+        d = np.asarray(disparity).astype(np.float32 if dtype == np.float32 else np.float64, copy=False)
         rows = np.arange(d.shape[0]) if rows is None else np.asarray(rows, dtype=np.float64)
         cols = np.arange(d.shape[1]) if cols is None else np.asarray(cols, dtype=np.float64)
         z = self.depth(d)
-        ry = ((rows - self.cy) / self.focal_px)[:, None]
-        rx = ((cols - self.cx) / self.focal_px)[None, :]
+        ry = ((rows - self.cy) / self.focal_px)[:, None].astype(z.dtype)
+        rx = ((cols - self.cx) / self.focal_px)[None, :].astype(z.dtype)
         if self.roll_deg:
             cr, sr = math.cos(self.roll), math.sin(self.roll)
             rx, ry = rx * cr - ry * sr, rx * sr + ry * cr

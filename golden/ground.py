@@ -17,7 +17,7 @@ give the camera height ``H = B / |(a, b, c / f)|``, the pitch ``asin(n_z)`` and 
    line of the other slope, side walls a spread. The line is found by RANSAC on the histogram's
    cells, weighted by their counts, among the lines a floor can make (a height of 0.4-3 m, a pitch
    of -30 to 60 degrees).
-2. **The plane.** Every pixel of the map near that line (every 4th column) is a ground candidate;
+2. **The plane.** Every pixel of the map near that line (every 16th column) is a ground candidate;
    a least-squares plane in (u, v, d) through them, refitted three times on the pixels within
    ``max(3 x MAD, 0.4 px)`` of the last fit (the tolerance grows with the disparity), gives the roll
    and refines pitch and height. The parameters' standard errors come from the fit's covariance.
@@ -58,7 +58,7 @@ SOURCES = ("measured", "fallback", "prior")
 class GroundParams:
     """Parameters of :func:`fit_ground` and :class:`GroundEstimator`."""
 
-    col_step: int = 8                 # every col_step-th column of the map is a ground candidate
+    col_step: int = 16                # every col_step-th column of the map is a ground candidate
     bin_px: float = 0.5               # v-disparity bin width
     min_disparity_px: float = 0.5     # nearer than the horizon's noise only
     min_height_m: float = 0.4

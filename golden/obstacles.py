@@ -306,7 +306,7 @@ def _robust_detect(d, rows, cam: Camera, p: DetectorParams, left=None, right=Non
     step = _row_step(rows)
     df = d if prepared else trusted(d, rows, p, left, right)
     valid = np.isfinite(df)
-    x, fwd, h = cam.points(df, rows)
+    x, fwd, h = cam.points(df, rows, dtype=np.float32)
     with np.errstate(invalid="ignore", divide="ignore"):
         sigma_h = np.abs(cam.height_m - h) * p.disparity_sigma_px / df
         tol = np.maximum(p.floor_min_m, p.floor_k * sigma_h)
