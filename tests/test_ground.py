@@ -96,7 +96,7 @@ def test_ground_of_rendered_frames(pitch, roll, rng):
             assert np.all(np.array(e) <= limit), (k, e)
             errs.append(e)
         fit = fit_ground(d, ROWS, CAM, seed=k)
-        assert fit.ok and 0 < fit.sigma[0] < 0.5 and fit.inliers > 500
+        assert fit.ok and 0 < fit.sigma[0] < 0.5 and fit.support > 0.05
     assert np.all(np.median(errs, axis=0) <= (0.6, 0.6, 0.025)), np.median(errs, axis=0)
 
 
