@@ -31,11 +31,11 @@ measurement noise is the fit's standard error with a floor), and gates them: a m
 than ``gate_sigma`` standard deviations from the prediction is refused (a lower floor beyond a stair,
 a wall). When the ground is not measured, or refused, the estimate is the last good one, marked
 ``source="fallback"``; before any measurement it is the prior (the camera the user gave, or the
-default glasses camera), ``source="prior"``. Once locked, a measured height more than
-``max_height_step_m`` (0.1 m) from the estimate is refused outright: the wearer's eye height does
-not jump, so that plane is a stair's tread or the floor beyond a kerb (a drop-off), not the ground.
-Measurements refused for ``relock_s`` in a row that agree with each other (and keep the height)
-restart the filter (the glasses were pushed up or down).
+default glasses camera), ``source="prior"``. Once settled (after ``settle_frames`` measurements),
+a measured height more than ``max_height_step_m`` (0.1 m) from the estimate is refused outright:
+the wearer's eye height does not jump, so that plane is a stair's tread or the floor beyond a
+kerb (a drop-off), not the ground. Measurements refused for ``relock_s`` in a row that agree
+with each other (and keep the height) restart the filter (the glasses were pushed up or down).
 """
 
 from __future__ import annotations
@@ -95,6 +95,8 @@ class GroundParams:
     relock_height_m: float = 0.1      # ... onto a ground at most this much higher or lower
     max_height_step_m: float = 0.1    # a measured height this far from the estimate is refused: the
                                       # floor beyond a stair's edge or a tread is a drop-off, not the ground
+    settle_frames: int = 5            # ... once this many measurements have been taken (the first
+                                      # one, with no history, may be 10-15 cm off with a level camera)
 
     def __post_init__(self):
         if not (isinstance(self.col_step, int) and self.col_step >= 1):
@@ -384,6 +386,7 @@ class GroundEstimator:
         self.refused: list = []     # (t, measurement) refused in a row
         self.frames = 0
         self.prior_given = bool(prior_given)
+        self.n_good = 0             # measurements taken since the filter (re)started
 
     def update(self, disparity, rows, t_s: float) -> GroundEstimate:
         """One frame's map at time ``t_s``: the estimate the detector is to use for it."""
@@ -404,7 +407,7 @@ class GroundEstimator:
             R = np.maximum(np.nan_to_num(np.array(fit.sigma), nan=1e9), self.r_floor) ** 2
             innov = z - self.x
             gate = np.abs(innov) <= p.gate_sigma * np.sqrt(self.P + R)
-            if self.last_good_t is not None:
+            if self.n_good >= p.settle_frames:
                 gate[2] &= abs(innov[2]) <= p.max_height_step_m
             if gate.all():
                 K = self.P / (self.P + R)
@@ -412,6 +415,7 @@ class GroundEstimator:
                 self.P = (1 - K) * self.P
                 self.last_good_t = t_s
                 self.refused = []
+                self.n_good += 1
                 return self._estimate("measured", fit, "")
             # refused; a run of refusals that agree with each other restarts the filter
             self.refused.append((t_s, z, R))
@@ -424,6 +428,7 @@ class GroundEstimator:
                 self.x, self.P = z, R
                 self.last_good_t = t_s
                 self.refused = []
+                self.n_good = 1
                 return self._estimate("measured", fit, "")
             names = ("pitch", "roll", "height")
             bad = [names[k] for k in range(3) if not gate[k]]
