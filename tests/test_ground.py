@@ -78,9 +78,9 @@ def test_ground_of_rendered_frames(pitch, roll, rng):
     hallway with a bin ahead (the walker's gait moves the head from frame to frame): pitch and roll
     within 0.6 degrees and the height within 4 cm in the median frame; pitch within 1.5 degrees,
     roll within 2 and the height within 8 cm in every frame once settled (the first two of a
-    stretch, with little history, within 2.5 degrees and 15 cm). The worst frames are the level camera's: it sees the floor only in the
-    lower half of the image, at disparities below 9 px, where pitch and height are hard to tell
-    apart."""
+    stretch, with little history, within 2.5 degrees and 15 cm). The worst frames are the level
+    camera's: it sees the floor only in the lower half of the image, at disparities below 9 px,
+    where pitch and height are hard to tell apart."""
     sc = make_scene("bin", seed=7, camera=pose_camera(pitch, roll))
     errs = []
     for start in (0, sc.n_frames // 2, sc.n_frames - 7):
