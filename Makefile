@@ -21,7 +21,7 @@ JOBS      ?= 2
 # The configuration options every command takes: MODE=, CONFIG=FILE.toml and SET="key=value key=value".
 CFG_ARGS = $(if $(MODE),--mode $(MODE)) $(if $(CONFIG),--config "$(CONFIG)") $(foreach s,$(SET),--set $(s))
 
-.PHONY: install test test-all lint evaluate demo sim sim-icarus warn-soak verilog ise synth config clean
+.PHONY: install test test-all lint evaluate demo sim sim-icarus warn-soak bench-warner verilog ise synth config clean
 
 install: $(STAMP)
 
@@ -55,9 +55,14 @@ sim: $(STAMP)
 sim-icarus: $(STAMP)
 	$(MAKE) sim SIM=icarus OUT=$(or $(OUT),build/sim-icarus)
 
-# False-warning soak: the clear corridor at 8 unseen seeds, 4 minutes of walking (about 40 min).
+# False-warning soak: the clear corridor at 8 unseen seeds with 4 head motions (level, pitched,
+# bobbing, rolled), 16 minutes of walking (about 3 h with the segment GA on 2 cores).
 warn-soak: $(STAMP)
 	$(BIN)/python scripts/warn_soak.py --seeds 2-9 --out build/warn-soak
+
+# The warner's own time per 640x480 frame (everything after the disparity map), one core.
+bench-warner: $(STAMP)
+	$(BIN)/python scripts/bench_warner.py
 
 verilog: $(STAMP)
 	$(BIN)/seeing-eye verilog $(CFG_ARGS) --out "$(or $(OUT),build/verilog)"

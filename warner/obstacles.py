@@ -29,7 +29,6 @@ Tracking over frames and time to impact are in :mod:`warner.tracking`.
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass
 
 import cv2
@@ -37,7 +36,8 @@ import numpy as np
 
 from .camera import Camera
 
-__all__ = ["RULES", "DetectorParams", "Detection", "FrameDetections", "detect", "paper_mask", "side_of"]
+__all__ = ["RULES", "DetectorParams", "Detection", "FrameDetections", "detect", "trusted", "paper_mask",
+           "side_of"]
 
 RULES = ("robust", "paper", "percentile")
 KINDS = ("obstacle", "overhang", "drop-off")
@@ -190,11 +190,32 @@ def _median(d: np.ndarray, k: int, step: int) -> np.ndarray:
     """k x k median in image pixels, ignoring NaN, on a map of every ``step``-th row (k columns,
     about k/step rows). NaN where the whole window is NaN."""
     kh = max(1, int(round(k / step))) | 1
-    pad = np.pad(d, ((kh // 2, kh // 2), (k // 2, k // 2)), mode="edge")
+    pad = np.pad(np.asarray(d, np.float32), ((kh // 2, kh // 2), (k // 2, k // 2)), mode="edge")
     win = np.lib.stride_tricks.sliding_window_view(pad, (kh, k)).reshape(d.shape + (kh * k,))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN windows stay NaN
-        return np.nanmedian(win, axis=-1).astype(np.float32)
+    # np.nanmedian, fast: sorting puts the NaN last; the median of the n finite values is the mean
+    # of the sorted values (n - 1) // 2 and n // 2 (one value when n is odd); all-NaN stays NaN
+    if kh == 1 and k == 5:
+        return _median5([pad[:, i:i + d.shape[1]] for i in range(5)])
+    srt = np.sort(win, axis=-1)
+    n = np.isfinite(srt).sum(axis=-1)
+    lo = np.take_along_axis(srt, np.maximum((n - 1) // 2, 0)[..., None], axis=-1)[..., 0]
+    hi = np.take_along_axis(srt, np.minimum(n // 2, kh * k - 1)[..., None], axis=-1)[..., 0]
+    with np.errstate(invalid="ignore"):
+        return np.where(n > 0, (lo + hi) / np.float32(2), np.float32(np.nan)).astype(np.float32)
+
+
+def _median5(win: list) -> np.ndarray:
+    """NaN-ignoring median of five arrays: a 9-comparator sorting network with NaN as +inf, then
+    the middle of the finite ones. Equal to ``np.nanmedian`` of their stack (float32)."""
+    fin = [np.isfinite(w) for w in win]
+    v = [np.where(f, w, np.float32(np.inf)) for f, w in zip(fin, win)]
+    for i, j in ((0, 1), (3, 4), (2, 4), (2, 3), (0, 3), (0, 2), (1, 4), (1, 3), (1, 2)):
+        v[i], v[j] = np.minimum(v[i], v[j]), np.maximum(v[i], v[j])
+    n = sum(f.astype(np.int8) for f in fin)
+    lo = np.where(n >= 5, v[2], np.where(n >= 3, v[1], v[0]))
+    hi = np.where(n >= 4, v[2], np.where(n >= 2, v[1], v[0]))
+    with np.errstate(invalid="ignore"):
+        return np.where(n > 0, (lo + hi) / np.float32(2), np.float32(np.nan)).astype(np.float32)
 
 
 def match_confidence(left: np.ndarray, right: np.ndarray, disparity: np.ndarray, window: int = 9):
@@ -242,8 +263,7 @@ def _cuts(d: np.ndarray, p: DetectorParams) -> np.ndarray:
     """Pixels beside a disparity jump (to a 4-neighbour) larger than the relative threshold."""
     cut = np.zeros(d.shape, bool)
     for axis in (0, 1):
-        a = np.take(d, range(0, d.shape[axis] - 1), axis=axis)
-        b = np.take(d, range(1, d.shape[axis]), axis=axis)
+        a, b = (d[:-1], d[1:]) if axis == 0 else (d[:, :-1], d[:, 1:])
         thr = np.maximum(p.depth_jump_px, p.depth_jump * np.maximum(a, b))
         with np.errstate(invalid="ignore"):
             j = np.abs(a - b) > thr
@@ -258,7 +278,11 @@ def _cuts(d: np.ndarray, p: DetectorParams) -> np.ndarray:
     return cut
 
 
-def _robust_detect(d, rows, cam: Camera, p: DetectorParams, left=None, right=None) -> FrameDetections:
+def trusted(d, rows, p: DetectorParams, left=None, right=None) -> np.ndarray:
+    """Step 1 of the robust rule: the map where texture and the two images' agreement trust it,
+    5x5-median filtered; NaN elsewhere (float32). The ground estimate reads this map too."""
+    d = np.asarray(d, dtype=np.float32)
+    rows = np.asarray(rows)
     step = _row_step(rows)
     valid = np.isfinite(d) & (d > 0.25)
     if left is not None and p.texture_min > 0:
@@ -270,15 +294,24 @@ def _robust_detect(d, rows, cam: Camera, p: DetectorParams, left=None, right=Non
     if p.median_ksize:
         df = _median(df, p.median_ksize, step)
         valid &= np.isfinite(df) & (df > 0.25)
-    df = np.where(valid, df, np.nan)
-    x, fwd, h = cam.points(df, rows)
+    return np.where(valid, df, np.nan).astype(np.float32)
+
+
+def _robust_detect(d, rows, cam: Camera, p: DetectorParams, left=None, right=None,
+                   prepared: bool = False) -> FrameDetections:
+    step = _row_step(rows)
+    df = d if prepared else trusted(d, rows, p, left, right)
+    valid = np.isfinite(df)
+    x, fwd, h = cam.points(df, rows, dtype=np.float32)
     with np.errstate(invalid="ignore", divide="ignore"):
         sigma_h = np.abs(cam.height_m - h) * p.disparity_sigma_px / df
         tol = np.maximum(p.floor_min_m, p.floor_k * sigma_h)
         near = valid & (fwd > 0) & (fwd <= p.max_range_m)
         floor = near & (np.abs(h) <= tol)
         above = near & (h > tol) & (h <= cam.height_m + p.head_clearance_m)
-        below_floor_rows = (rows > cam.horizon_row + 2)[:, None]
+        # below the horizon (two rows down, in every column: the roll tilts it)
+        below_floor_rows = (cam.floor_disparity(rows[:, None], np.arange(d.shape[1])[None, :])
+                            > cam.floor_disparity(cam.horizon_row + 2))
         drop = near & below_floor_rows & (h < -np.maximum(tol, p.drop_min_m))
     classes = np.zeros(d.shape, np.uint8)
     classes[valid] = 4
@@ -353,9 +386,12 @@ def _robust_detect(d, rows, cam: Camera, p: DetectorParams, left=None, right=Non
         # the near edge: where the floor stops, i.e. the floor distance at the region's lower rim
         part = sel & (np.abs(x) <= p.corridor_m) if det.in_path else sel
         rr, cc = np.nonzero(part)
-        rim = np.array([rows[rr[cc == c]].max() for c in np.unique(cc)])
+        low = np.full(d.shape[1], -1, np.int64)   # each column's lowest row of the region
+        np.maximum.at(low, cc, rows[rr])
+        rim = low[low >= 0]
         edge_row = float(np.percentile(rim, 75)) + step / 2.0
-        det.distance_m = float(cam.floor_distance(min(edge_row, cam.height - 1)))
+        edge_col = float(np.median(cc)) if cam.roll_deg else None
+        det.distance_m = float(cam.floor_distance(min(edge_row, cam.height - 1), edge_col))
         det.bounded = det.touches_bottom  # the edge itself is below the view
         det.label = len(dets) + 1
         labels[sel] = det.label
@@ -364,7 +400,14 @@ def _robust_detect(d, rows, cam: Camera, p: DetectorParams, left=None, right=Non
 
 
 def _describe(sel, kind, rows, x, fwd, h, cam: Camera, p: DetectorParams, step: int):
-    xs, fs, hs = x[sel], fwd[sel], h[sel]
+    # the region's bounding box first: the same pixels in the same order, from much smaller arrays
+    ri, ci = np.flatnonzero(sel.any(axis=1)), np.flatnonzero(sel.any(axis=0))
+    if not len(ri):
+        return None
+    win = (slice(ri[0], ri[-1] + 1), slice(ci[0], ci[-1] + 1))
+    box = (int(ci[0]), int(rows[ri[0]]), int(ci[-1]), int(rows[ri[-1]]))
+    sw = sel[win]
+    xs, fs, hs = x[win][sw], fwd[win][sw], h[win][sw]
     inp = np.abs(xs) <= p.corridor_m
     in_path = int(inp.sum()) * step >= p.min_in_path_px
     bottom = sel[-1]
@@ -381,18 +424,21 @@ def _describe(sel, kind, rows, x, fwd, h, cam: Camera, p: DetectorParams, step: 
     fn = float(np.median(fs_[band]))
     if not (math.isfinite(dist) and dist > 0):
         return None
+    h_lo, h_hi = np.percentile(hs, [5, 95])
     return Detection(kind, dist, xn, float(math.degrees(math.atan2(xn, max(fn, 1e-3)))), bool(in_path),
-                     _box(sel, rows), int(sel.sum()) * step, float(np.percentile(hs, 5)),
-                     float(np.percentile(hs, 95)), bool(bottom.any()), 0)
+                     box, int(sw.sum()) * step, float(h_lo), float(h_hi), bool(bottom.any()), 0)
 
 
 def detect(disparity: np.ndarray, cam: Camera, rows=None, params: DetectorParams | None = None,
-           left: np.ndarray | None = None, right: np.ndarray | None = None) -> FrameDetections:
+           left: np.ndarray | None = None, right: np.ndarray | None = None,
+           prepared: bool = False) -> FrameDetections:
     """Obstacles, overhangs and drop-offs in one left-view disparity map.
 
     ``disparity`` holds the map's computed rows only (NaN where unknown), ``rows`` their image rows
     (default 0 .. H-1); ``left`` and ``right`` the images' same rows (optional: the texture test
-    needs ``left``, the agreement test both).
+    needs ``left``, the agreement test both). ``prepared``: the map is already :func:`trusted`
+    (the robust rule then skips its step 1). ``cam`` is the ground of this frame: its pitch, roll
+    and height (from :mod:`warner.ground`, or fixed).
     """
     p = params or DetectorParams()
     d = np.asarray(disparity, dtype=np.float32)
@@ -402,6 +448,6 @@ def detect(disparity: np.ndarray, cam: Camera, rows=None, params: DetectorParams
     if d.shape[1] != cam.width:
         raise ValueError(f"disparity is {d.shape[1]} wide but the camera {cam.width}")
     if p.rule == "robust":
-        return _robust_detect(d, rows, cam, p, left, right)
+        return _robust_detect(d, rows, cam, p, left, right, prepared)
     return _paper_detect(d, rows, cam, p)
 

@@ -72,6 +72,17 @@ def annotate(left_rows, disp_rows, rows, out, cam, vmax: float = 40.0) -> np.nda
             text = f"{name} silent"
         cv2.putText(bars, text, (x0 + 6, bar_h - 14), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1,
                     cv2.LINE_AA)
+    g = getattr(out, "ground", None)
+    if g is not None:
+        # the estimated horizon, tilted by the roll; green when measured in this frame, grey otherwise
+        slope = math.tan(math.radians(g.roll_deg))
+        y0 = g.horizon_row - slope * (0 - cam.cx)
+        y1 = g.horizon_row - slope * (w - 1 - cam.cx)
+        col = (0, 200, 0) if g.source == "measured" else (160, 160, 160)
+        if -h < y0 < 2 * h and -h < y1 < 2 * h:
+            cv2.line(left, (0, int(round(y0))), (w - 1, int(round(y1))), col, 1, cv2.LINE_AA)
+        text = f"ground {g.source}: pitch {g.pitch_deg:.1f} roll {g.roll_deg:+.1f} h {g.height_m:.2f} m"
+        cv2.putText(left, text, (8, 16), cv2.FONT_HERSHEY_SIMPLEX, scale, col, 1, cv2.LINE_AA)
     top = np.hstack([left, disp])
     cv2.putText(top, f"t = {out.t_s:.1f} s", (8, h - 10), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1,
                 cv2.LINE_AA)
@@ -122,12 +133,13 @@ def _strip(images: list, picks: int = 4) -> np.ndarray | None:
 
 # ---- the chain over a sequence ------------------------------------------------------------------
 def process(pairs, total, cam, fps, matcher, line_step, detector, stage, tagger=None, crop=0,
-            progress=None) -> dict:
+            progress=None, ground: str = "estimate", prior_given: bool = False) -> dict:
     """Run the chain on (k, left, right) pairs; write the video, the strip and the WAV into ``stage``
     and return the per-frame results (``warnings.json`` is the caller's). ``progress(total, desc,
     unit=...)`` (or None) gives a bar with ``update()`` and ``close()``."""
     policy = Policy()
-    chain = WarningChain(cam, fps, DetectorParams(rule=detector), policy=policy)
+    chain = WarningChain(cam, fps, DetectorParams(rule=detector), policy=policy,
+                         estimate_ground=ground == "estimate", prior_given=prior_given)
     rows = np.arange(0, cam.height, line_step)
     video = _Video(stage, fps)
     frames, warns, times, keep, outs = [], [], [], [], []
