@@ -36,22 +36,17 @@ import cv2
 import numpy as np
 
 from accuracy.io import load_image, to_grey
-from golden.config import Config
+from rig import read_asl
 from warner.camera import Camera, CameraError
 from warner.evaluate import MATCHERS, Sequence, detail_table, evaluate, score, summary_table, tag
 from warner.run import process
 from warner.scenes import HEAD_MOTIONS, SCENES, head_truth, make_scene, write_sequence
 
-from .common import output_folder, progress_bar
+from .common import output_folder, progress_bar, rectifier_from
+from .configuration import resolve
 from .errors import UserError
 
 __all__ = ["add_parser", "run", "read_sequence"]
-
-#: The golden matcher's control-point spacing in pixels: a frame's width must be a multiple of it
-#: (a rendered scene's) or is cropped to one (a recorded sequence's).
-SPACING = Config().spacing
-#: The narrowest frame the golden matcher takes: two control points.
-MIN_WIDTH = 2 * SPACING
 
 IMAGE_EXT = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".ppm", ".pgm", ".pnm", ".webp")
 MATCHER_CHOICES = ("paper", "segment", "bm", "sgbm")
@@ -62,12 +57,22 @@ def add_parser(sub):
     src = w.add_argument_group("input (one of)")
     src.add_argument("--left", help="left camera: a folder of frames (name order) or a video file")
     src.add_argument("--right", help="right camera: the same")
+    src.add_argument("--asl", help="an ASL/EuRoC folder (mav0/cam0 and mav0/cam1 with data.csv; the folder "
+                     "holding mav0, or mav0), frames paired by timestamp, the frame rate from them")
     src.add_argument("--scene", help="render a generated scene first: bin, wall, branch, step, corridor")
     src.add_argument("--evaluate", action="store_true",
                      help="run every scene at 10 and 30 fps, print the table")
     w.add_argument("--matcher", default=None,
                    help="paper | segment (the golden GA modes), bm | sgbm (OpenCV); default segment; "
                         "with --evaluate a comma-separated list (default there: paper,segment)")
+    w.add_argument("--config", metavar="FILE.toml", help="configuration of the golden matcher over the "
+                   "--matcher's preset (and the OpenCV matchers' range)")
+    w.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                   help="set one configuration key (repeatable; seeing-eye config lists them)")
+    w.add_argument("--calib", nargs="+", metavar="FILE",
+                   help="stereo calibration (OpenCV YAML/XML, or cam0 and cam1 sensor.yaml, or a mav0 "
+                        "folder): the frames are rectified first, and the focal length and baseline come "
+                        "from it unless given")
     w.add_argument("--detector", default="robust", choices=("robust", "paper", "percentile"),
                    help="obstacle rule (default robust; paper: the top-20 %% rule as printed)")
     cam = w.add_argument_group("camera (defaults: a 640x480 glasses camera, scaled to the frame size)")
@@ -209,47 +214,87 @@ def _check_args(args):
 
 def run(args) -> int:
     _check_args(args)
-    given = [bool(args.left or args.right), bool(args.scene), bool(args.evaluate)]
+    given = [bool(args.left or args.right), bool(args.asl), bool(args.scene), bool(args.evaluate)]
     if sum(given) != 1:
-        raise UserError("give --left and --right, or --scene NAME, or --evaluate")
+        raise UserError("give --left and --right, or --asl FOLDER, or --scene NAME, or --evaluate")
+    if args.calib and (args.scene or args.evaluate):
+        raise UserError("--calib rectifies recorded frames (--left/--right or --asl), not rendered scenes")
     if args.evaluate:
         return _run_evaluate(args)
     matcher = args.matcher = args.matcher or "segment"
     if matcher not in MATCHER_CHOICES:
         raise UserError(f"--matcher {matcher!r}: choose one of {', '.join(MATCHER_CHOICES)}")
+    args.resolved = resolve(matcher if matcher in ("paper", "segment") else "segment", args.config, args.sets)
     if args.scene:
         return _run_scene(args)
-    if not (args.left and args.right):
-        raise UserError("give both --left and --right")
-    fl, fr, pairs = read_sequence(args.left, args.right, args.max_frames)
-    fps = args.fps or fl.fps or fr.fps or 10.0
+    rect = rectifier_from(args.calib)
+    if args.asl:
+        count, fps_seq, pairs, source = _asl_sequence(args.asl, args.max_frames)
+    else:
+        if not (args.left and args.right):
+            raise UserError("give both --left and --right")
+        fl, fr, pairs = read_sequence(args.left, args.right, args.max_frames)
+        count, fps_seq, source = fl.count, fl.fps or fr.fps, {"left": args.left, "right": args.right}
+    fps = args.fps or fps_seq or 10.0
+    if rect is not None:
+        pairs = ((k, *rect.rectify(a, b, left_name=f"left frame {k}", right_name=f"right frame {k}"))
+                 for k, a, b in pairs)
+        source["calibration"] = {"files": list(args.calib), "focal_px": rect.focal_px,
+                                 "baseline_m": rect.baseline_m}
+        args.focal_px = args.focal_px or rect.focal_px
+        args.baseline_m = args.baseline_m or rect.baseline_m
     first = next(pairs, None)
     if first is None:
         raise UserError("the sequence has no frames")
     with output_folder(args.out) as stage:
-        summary = _run_pairs(args, first, pairs, fl.count, fps, matcher, stage,
-                             {"left": args.left, "right": args.right})
+        summary = _run_pairs(args, first, pairs, count, fps, matcher, stage, source)
     print(json.dumps(summary))
     print(f"wrote {args.out}/warnings.json, {summary['video']}, strip.png, warnings.wav")
     return 0
 
 
+def _asl_sequence(folder: str, max_frames: int | None):
+    """(count, fps from the timestamps, (k, left, right) pairs, source) of an ASL/EuRoC folder."""
+    seq = read_asl(folder)
+    if len(seq) == 0:
+        raise UserError(f"--asl {folder}: no stereo pairs")
+    stamps = np.array([f.timestamp_ns for f in seq], dtype=np.float64)
+    fps = float(1e9 / np.median(np.diff(stamps))) if len(stamps) > 1 else None
+    frames = list(seq)[:max_frames] if max_frames else list(seq)
+
+    def pairs():
+        shape = None
+        for k, frame in enumerate(frames):
+            a, b = frame.load()
+            if shape is not None and a.shape != shape:
+                raise UserError(f"--asl {folder}: frame {frame.name} is {a.shape[1]}x{a.shape[0]}, the first "
+                                f"was {shape[1]}x{shape[0]}")
+            shape = a.shape
+            yield k, a, b
+
+    return len(frames), fps, pairs(), {"asl": folder, "pairs": seq.summary()}
+
+
 def _run_pairs(args, first, pairs, count, fps, matcher, stage, source, tagger=None, extra=None) -> dict:
     h, w = first[1].shape
+    cfg = args.resolved.cfg
+    spacing = cfg.spacing
     crop = 0
-    if matcher in ("paper", "segment") and w % SPACING:
-        crop = w % SPACING  # the matcher needs a multiple of the control-point spacing
-    if matcher in ("paper", "segment") and w - crop < MIN_WIDTH:
-        raise UserError(f"frames are {w} pixels wide: the golden matcher needs at least {MIN_WIDTH} (two "
-                        f"control points {SPACING} pixels apart)")
+    if matcher in ("paper", "segment") and w % spacing:
+        crop = w % spacing  # the matcher needs a multiple of the control-point spacing
+    if matcher in ("paper", "segment") and w - crop < 2 * spacing:
+        raise UserError(f"frames are {w} pixels wide: the golden matcher needs at least {2 * spacing} (two "
+                        f"control points {spacing} pixels apart)")
     cam = _camera(args, w - crop, h)
     if args.horizon_row is None and cam.horizon_row >= cam.height:
         raise UserError("camera: the horizon row lies below the image")
     total = min(x for x in (count, args.max_frames) if x) if (count or args.max_frames) else None
     prior = args.horizon_row is not None or args.camera_height_m is not None
     res = process(itertools.chain([first], pairs), total, cam, fps, matcher, args.line_step, args.detector,
-                  stage, tagger, crop, progress=progress_bar, ground=args.ground, prior_given=prior)
-    doc = {"input": source, "matcher": matcher, "detector": args.detector, "fps": fps,
+                  stage, tagger, crop, progress=progress_bar, ground=args.ground, prior_given=prior,
+                  config=cfg)
+    doc = {"input": source, "matcher": matcher, "config": cfg.describe(),
+           "config_source": args.resolved.source, "detector": args.detector, "fps": fps,
            "line_step": args.line_step, "camera": cam.describe(),
            "ground": {"mode": args.ground, "prior": "given" if prior else "default"}, "policy": res["policy"],
            "cropped_columns": crop, "frames": res["frames"]}
@@ -273,13 +318,13 @@ def _run_pairs(args, first, pairs, count, fps, matcher, stage, source, tagger=No
     return out
 
 
-def _parse_size(text):
+def _parse_size(text, spacing: int):
     try:
         w, h = (int(v) for v in text.lower().split("x"))
     except (ValueError, AttributeError):
         raise UserError(f"--size {text!r}: expected WxH, e.g. 320x240") from None
-    if w < MIN_WIDTH or h < 30 or w % SPACING:
-        raise UserError(f"--size {text}: width must be a multiple of {SPACING} (at least {MIN_WIDTH}), "
+    if w < 2 * spacing or h < 30 or w % spacing:
+        raise UserError(f"--size {text}: width must be a multiple of {spacing} (at least {2 * spacing}), "
                         "height at least 30")
     return w, h
 
@@ -291,7 +336,7 @@ def _run_scene(args) -> int:
         raise UserError(f"--head {args.head!r}: choose one of {', '.join(HEAD_MOTIONS)}")
     if args.left or args.right:
         raise UserError("--scene renders its own frames: no --left/--right")
-    w, h = _parse_size(args.size) if args.size else (640, 480)
+    w, h = _parse_size(args.size, args.resolved.cfg.spacing) if args.size else (640, 480)
     cam = _camera(args, w, h)
     fps = args.fps or 10.0
     scene = make_scene(args.scene, args.seed, fps, camera=cam, head=args.head)

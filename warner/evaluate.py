@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from accuracy.anchors import run_anchor
-from golden.config import preset
+from golden.config import Config, preset
 from golden.frame import match_frame
 
 from .camera import Camera
@@ -144,16 +144,18 @@ def load_sequence(name: str, seed: int, fps: float, line_step: int, cache: str |
     return Sequence(scene, rows, L if images else None, R if images else None, G, ids, tr, heads)
 
 
-def match_rows(left, right, rows, cam: Camera, matcher: str, frame_seed: int):
-    """Disparity of the given rows of a pair (arrays hold those rows only), float32 with NaN."""
+def match_rows(left, right, rows, cam: Camera, matcher: str, frame_seed: int, config: Config | None = None):
+    """Disparity of the given rows of a pair (arrays hold those rows only), float32 with NaN.
+    ``config`` (default the preset of ``matcher``) is the golden matcher's configuration and gives the
+    OpenCV matchers their range; its size is the camera's."""
     if matcher in ("paper", "segment"):
-        cfg = preset(matcher, width=cam.width, height=cam.height)
+        cfg = dataclasses.replace(config or preset(matcher), width=cam.width, height=cam.height)
         full_l = np.zeros((cam.height, cam.width), np.uint8)
         full_r = np.zeros_like(full_l)
         full_l[rows], full_r[rows] = left, right
         return match_frame(full_l, full_r, cfg, frame_seed, rows).disparity[rows]
     if matcher in ("bm", "sgbm"):
-        cfg = preset("paper", width=cam.width, height=cam.height)
+        cfg = dataclasses.replace(config or preset("paper"), width=cam.width, height=cam.height)
         name = {"bm": "StereoBM", "sgbm": "StereoSGBM"}[matcher]
         return run_anchor(name, np.ascontiguousarray(left), np.ascontiguousarray(right), cfg)[0]
     raise ValueError(f"unknown matcher {matcher!r}; matchers are {', '.join(MATCHERS)}")

@@ -133,7 +133,7 @@ def _strip(images: list, picks: int = 4) -> np.ndarray | None:
 
 # ---- the chain over a sequence ------------------------------------------------------------------
 def process(pairs, total, cam, fps, matcher, line_step, detector, stage, tagger=None, crop=0,
-            progress=None, ground: str = "estimate", prior_given: bool = False) -> dict:
+            progress=None, ground: str = "estimate", prior_given: bool = False, config=None) -> dict:
     """Run the chain on (k, left, right) pairs; write the video, the strip and the WAV into ``stage``
     and return the per-frame results (``warnings.json`` is the caller's). ``progress(total, desc,
     unit=...)`` (or None) gives a bar with ``update()`` and ``close()``."""
@@ -150,7 +150,7 @@ def process(pairs, total, cam, fps, matcher, line_step, detector, stage, tagger=
             cols = slice(crop // 2, crop // 2 + cam.width)
             left, right = left[:, cols], right[:, cols]
         t = k / fps
-        d = match_rows(left[rows], right[rows], rows, cam, matcher, k)
+        d = match_rows(left[rows], right[rows], rows, cam, matcher, k, config)
         o = chain.step(d, rows, t, left[rows], right[rows],
                        tagger=(lambda fd, k=k: tagger(k, fd)) if tagger else None)
         frames.append(o.as_dict(k))
