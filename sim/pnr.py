@@ -122,8 +122,8 @@ class ECP5Platform(LatticePlatform):
         assert _LPF_LOCATE in lpf
         templates["{{name}}.lpf"] = lpf.replace(
             _LPF_LOCATE, '{% if pin_name in platform.pins %}LOCATE COMP "{{port_name}}" SITE '
-            '"{{platform.pins[pin_name]}}";{% elif not pin_name.startswith("' + PLACEHOLDER + '") %}'
-            + _LPF_LOCATE + "{% endif %}")
+            '"{{platform.pins[pin_name]}}";\n{% elif not pin_name.startswith("' + PLACEHOLDER + '") %}'
+            + _LPF_LOCATE + "\n{% endif %}")
         return templates
 
 
