@@ -17,6 +17,7 @@ JOBS      ?= 2
 SET       ?=
 BOARD     ?= ecp5-85f
 PNR_SEED  ?= 1
+PINS      ?=
 
 .PHONY: install test test-all lint evaluate demo sim sim-icarus warn-soak verilog ise synth pnr clean
 
@@ -66,10 +67,11 @@ synth: $(STAMP)
 	$(BIN)/seeing-eye synth --mode $(MODE) --out build/synth
 
 # Place and route on an ECP5 (Yosys, nextpnr-ecp5, ecppack from PyPI): tens of minutes for the board.
-# MODE= (default paper), SET="k=v ..." (configuration overrides), BOARD= (ecp5-85f), CLOCK_MHZ=, PNR_SEED=.
+# MODE= (default paper), SET="k=v ..." (configuration overrides), BOARD= (ecp5-85f), CLOCK_MHZ=, PNR_SEED=,
+# PINS= (placeholder,ball[,io_type] per line; default: nextpnr places every pin).
 pnr: $(STAMP)
 	$(BIN)/python scripts/pnr.py --mode $(MODE) --board $(BOARD) --freq-mhz $(CLOCK_MHZ) --seed $(PNR_SEED) \
-	  $(if $(SET),--set "$(SET)") --out $(or $(OUT),build/pnr)
+	  $(if $(SET),--set "$(SET)") $(if $(PINS),--pins $(PINS)) --out $(or $(OUT),build/pnr)
 
 clean:
 	rm -rf build .pytest_cache

@@ -1,8 +1,8 @@
 """``scripts/pnr.py [--mode M] [--set "k=v ..."] [--board B] [--block B] [--seed N] [--freq-mhz F]
-[--out DIR]``: place and route on an ECP5 with the open toolchain (:func:`sim.pnr.place_and_route`),
-the entry of ``make pnr``. Exit status 0 when every clock meets ``--freq-mhz`` after routing, 1 when
-one does not or a tool fails (one line on stderr; the report is still written when routing finished),
-2 on a user mistake."""
+[--pins FILE] [--out DIR]``: place and route on an ECP5 with the open toolchain
+(:func:`sim.pnr.place_and_route`), the entry of ``make pnr``. Exit status 0 when every clock meets
+``--freq-mhz`` after routing, 1 when one does not or a tool fails (one line on stderr; the report is
+still written when routing finished), 2 on a user mistake."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from golden.io import InputError  # noqa: E402
 from golden.pipeline import parse_mode  # noqa: E402
 from sim.flow import BLOCKS  # noqa: E402
-from sim.pnr import BOARDS, PnrError, TimingError, place_and_route  # noqa: E402
+from sim.pnr import BOARDS, PnrError, TimingError, place_and_route, read_pins  # noqa: E402
 
 PROG = "seeing-eye pnr"
 
@@ -50,6 +50,8 @@ def main(argv=None) -> int:
                    help="design to build (default board: the board wrapper)")
     p.add_argument("--seed", type=int, default=1, help="nextpnr seed (default 1)")
     p.add_argument("--freq-mhz", type=float, default=100.0, help="clock constraint (default 100)")
+    p.add_argument("--pins", default=None, help="pin file: placeholder,ball[,io_type] per line (the "
+                   "pins.csv of a build, filled in); default: every pin placed by nextpnr")
     p.add_argument("--out", default="build/pnr", help="build folder (default build/pnr)")
     args = p.parse_args(argv)
 
@@ -62,8 +64,9 @@ def main(argv=None) -> int:
             cfg = parse_mode(args.mode, **overrides)
         except TypeError as exc:  # an unknown field
             raise InputError(f"--set: {exc}") from None
+        pins = read_pins(Path(args.pins)) if args.pins else None
         rep = place_and_route(cfg, board=args.board, out=Path(args.out), seed=args.seed,
-                              freq_mhz=args.freq_mhz, progress=progress, block=args.block)
+                              freq_mhz=args.freq_mhz, progress=progress, block=args.block, pins=pins)
     except InputError as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 2

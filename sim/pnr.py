@@ -51,8 +51,8 @@ from golden.io import InputError
 from .flow import BLOCKS, module_name
 
 __all__ = ["BOARDS", "NAME", "PnrError", "TimingError", "ECP5Platform", "BlockPins", "make_platform",
-           "design", "place_and_route", "summarize", "critical_path", "block_of", "timing_failure",
-           "tool_versions"]
+           "design", "read_pins", "place_and_route", "summarize", "critical_path", "block_of",
+           "timing_failure", "tool_versions"]
 
 #: Boards (parts) the flow can target: name -> (device, package, speed grade, description).
 BOARDS = {
@@ -89,7 +89,8 @@ class ECP5Platform(LatticePlatform):
 
     ``resources`` are the board wrapper's (the clock ``clk100`` runs at ``freq_mhz``) plus any added
     with ``add_resources``. Pins named ``TBD_...`` get no ``LOCATE`` in the LPF (nextpnr places
-    them); ``pins`` maps such a name to a ball of the package, which is then located there.
+    them); ``pins`` maps such a name to a ball of the package (``"G2"``) or to a ball and an I/O
+    type (``("G2", "LVCMOS33")``), which the LPF then states.
     """
 
     default_clk = "clk100"
@@ -109,7 +110,7 @@ class ECP5Platform(LatticePlatform):
         self.device, self.package, self.speed, _ = BOARDS[board]
         self.board = board
         self.freq_mhz = float(freq_mhz)
-        self.pins = dict(pins or {})
+        self.pins = {k: (v, None) if isinstance(v, str) else tuple(v) for k, v in (pins or {}).items()}
         res = [r for r in _resources(cfg.pixel_bits) if r.name != "clk100"]
         self.resources = [Resource("clk100", 0, Pins(f"{PLACEHOLDER}CLK100", dir="i"),
                                    Clock(self.freq_mhz * 1e6))] + res
@@ -122,9 +123,33 @@ class ECP5Platform(LatticePlatform):
         assert _LPF_LOCATE in lpf
         templates["{{name}}.lpf"] = lpf.replace(
             _LPF_LOCATE, '{% if pin_name in platform.pins %}LOCATE COMP "{{port_name}}" SITE '
-            '"{{platform.pins[pin_name]}}";\n{% elif not pin_name.startswith("' + PLACEHOLDER + '") %}'
-            + _LPF_LOCATE + "\n{% endif %}")
+            '"{{platform.pins[pin_name][0]}}";\n{% if platform.pins[pin_name][1] %}'
+            'IOBUF PORT "{{port_name}}" IO_TYPE={{platform.pins[pin_name][1]}};\n{% endif %}'
+            '{% elif not pin_name.startswith("' + PLACEHOLDER + '") %}' + _LPF_LOCATE + "\n{% endif %}")
         return templates
+
+
+def read_pins(path: Path) -> dict:
+    """A pin file: one ``placeholder,ball[,io_type]`` per line (``TBD_CLK100,G2,LVCMOS33``); a header
+    line starting ``placeholder`` and ``#`` comments are skipped, as is a line with no ball (the
+    ``pins.csv`` the flow writes lists every placeholder with an empty ball)."""
+    try:
+        lines = Path(path).read_text().splitlines()
+    except OSError as exc:
+        raise InputError(f"pin file {path}: {exc.strerror or exc}") from None
+    pins = {}
+    for n, line in enumerate(lines, 1):
+        fields = [f.strip() for f in line.split("#")[0].split(",")]
+        if not fields[0] or fields[0] == "placeholder":
+            continue
+        site = fields[-2] if len(fields) >= 5 else (fields[1] if len(fields) > 1 else "")
+        io_type = fields[-1] if len(fields) >= 5 else (fields[2] if len(fields) > 2 else "")
+        if not site:
+            continue
+        if not re.fullmatch(r"[A-Z]{1,2}\d{1,2}", site):
+            raise InputError(f"pin file {path}, line {n}: {site!r} is not a ball of a BGA package (e.g. G2)")
+        pins[fields[0]] = (site, io_type or None)
+    return pins
 
 
 def make_platform(cfg: Config, board: str = "ecp5-85f", freq_mhz: float = 100.0,
@@ -173,6 +198,21 @@ def design(cfg: Config, block: str = "board"):
     if block == "board":
         return BoardPins(cfg)
     return BlockPins(_BLOCKS[block].make(cfg))
+
+
+def _write_pin_table(path: Path, platform: ECP5Platform, block: str, cfg: Config) -> None:
+    """``pins.csv``: every pin with its resource, direction, port, ball and I/O type (empty: left to
+    nextpnr); filled in, it is the pin file of the next build."""
+    from rtl.board import placeholder_pins
+
+    port_of = {pin: port for port, pin, _ in platform.iter_port_constraints_bits()}
+    rows = placeholder_pins(cfg) if block == "board" else \
+        [(pin, port, "") for port, pin, _ in platform.iter_port_constraints_bits()]
+    table = ["placeholder,resource,direction,port,ball,io_type"]
+    for pin, where, direction in rows:
+        site, io_type = platform.pins.get(pin, ("", None))
+        table.append(f"{pin},{where},{direction},{port_of.get(pin, '')},{site},{io_type or ''}")
+    path.write_text("\n".join(table) + "\n")
 
 
 # ---- running the tools ----------------------------------------------------------------------------
@@ -368,7 +408,11 @@ def place_and_route(cfg: Config, board: str = "ecp5-85f", out: Path = Path("buil
     for stale in (NEXTPNR_REPORT, f"{NAME}.rpt", f"{NAME}.tim", f"{NAME}.bit", f"{NAME}.svf", "report.json"):
         (out / stale).unlink(missing_ok=True)
     pin_list = [p for _, p, _ in platform.iter_port_constraints_bits()]
+    unknown = sorted(set(platform.pins) - set(pin_list))
+    if unknown:
+        raise InputError(f"pin {unknown[0]!r} is not a pin of the {block}; its pins are listed in pins.csv")
     plan.extract(out)
+    _write_pin_table(out / "pins.csv", platform, block, cfg)
     seconds = {"elaboration": round(time.perf_counter() - t0, 1)}
     seconds.update(_run_build(out, progress, poll_s))
     if not (out / f"{NAME}.bit").exists():

@@ -47,6 +47,9 @@ def test_block_utilisation(smoother):
     # every port bit of the block is a pin: the pixel in and out, valid, first, last, frame
     assert u["IO"]["used"] == rep["pins"] == 2 * (CFG.pixel_bits + 4)
     assert rep["pins_located"] == 0      # placeholders, placed by nextpnr
+    table = (out_pins := (smoother[0] / "pins.csv")).read_text().splitlines()
+    assert table[0] == "placeholder,resource,direction,port,ball,io_type" and len(table) == 1 + rep["pins"]
+    assert pnr.read_pins(out_pins) == {}   # a template: every ball empty
     assert rep["cells"]["TRELLIS_FF"] == u["FF"]["used"] and rep["cells"]["DP16KD"] == 1
 
 
@@ -83,6 +86,31 @@ def test_placeholder_pins_are_left_to_nextpnr_and_named_pins_located():
     assert any('SITE "G2"' in x for x in locates) and any('SITE "R1"' in x for x in locates)
     assert "TBD_" not in lpf and 'FREQUENCY PORT "clk100_0__io" 100000000.0 HZ' in lpf
     assert len(list(platform.iter_port_constraints_bits())) == 79   # the board wrapper's pins
+
+
+def test_pin_file(tmp_path):
+    path = tmp_path / "pins.csv"
+    path.write_text("placeholder,resource,direction,port,ball,io_type\n"
+                    "TBD_CLK100,clk100,i,clk100_0__io,G2,LVCMOS33\n"
+                    "TBD_RST,rst,i,rst_0__io,,\n"
+                    "TBD_BUSY,R1  # short form\n")
+    pins = pnr.read_pins(path)
+    assert pins == {"TBD_CLK100": ("G2", "LVCMOS33"), "TBD_BUSY": ("R1", None)}
+    platform = pnr.make_platform(CFG, pins=pins)
+    lpf = platform.prepare(pnr.design(CFG, "board"), name=pnr.NAME, emit_src=False).files[f"{pnr.NAME}.lpf"]
+    assert 'LOCATE COMP "clk100_0__io" SITE "G2";\nIOBUF PORT "clk100_0__io" IO_TYPE=LVCMOS33;' in lpf
+    assert 'SITE "R1";\n' in lpf and lpf.count("LOCATE") == 2
+    path.write_text("TBD_CLK100,clock\n")
+    with pytest.raises(InputError, match="line 1: 'clock' is not a ball"):
+        pnr.read_pins(path)
+    with pytest.raises(InputError, match="pin file .*missing"):
+        pnr.read_pins(tmp_path / "missing.csv")
+
+
+def test_unknown_pin_is_a_user_mistake(tmp_path):
+    with pytest.raises(InputError, match="pin 'TBD_NOPE' is not a pin of the control"):
+        pnr.place_and_route(CFG, out=tmp_path / "x", block="control", pins={"TBD_NOPE": "G2"})
+    assert not (tmp_path / "x").exists()
 
 
 def test_clock_constraint_follows_freq():
