@@ -244,6 +244,11 @@ def _last_line(path: Path) -> str:
 def _run_build(folder: Path, progress, poll_s: float) -> dict:
     """Run Amaranth's build script in ``folder`` with the YoWASP tools; seconds per step."""
     env = dict(os.environ)
+    # YoWASP caches the tools' compiled code in one folder per user and maps the cached file while a
+    # tool runs; a process of another environment (another wasmtime) that recompiles rewrites that
+    # file and kills the running tool with SIGBUS ("Bus error"). A cache of this environment's own
+    # avoids that.
+    env.setdefault("YOWASP_CACHE_DIR", str(Path(sys.prefix) / "yowasp-cache"))
     for name in TOOLS:
         env[name.upper().replace("-", "_")] = _tool(name)
     log = folder / "build.log"
