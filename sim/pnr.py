@@ -241,16 +241,22 @@ def _last_line(path: Path) -> str:
     return lines[-1].strip()[:140] if lines else ""
 
 
-def _run_build(folder: Path, progress, poll_s: float) -> dict:
-    """Run Amaranth's build script in ``folder`` with the YoWASP tools; seconds per step."""
+def _env() -> dict:
+    """The environment of the build: Amaranth's tool overrides (``YOSYS``, ``NEXTPNR_ECP5``,
+    ``ECPPACK``) naming the YoWASP commands, and a YoWASP cache of this Python environment's own."""
     env = dict(os.environ)
     # YoWASP caches the tools' compiled code in one folder per user and maps the cached file while a
     # tool runs; a process of another environment (another wasmtime) that recompiles rewrites that
-    # file and kills the running tool with SIGBUS ("Bus error"). A cache of this environment's own
-    # avoids that.
+    # file and kills the running tool with SIGBUS ("Bus error").
     env.setdefault("YOWASP_CACHE_DIR", str(Path(sys.prefix) / "yowasp-cache"))
     for name in TOOLS:
         env[name.upper().replace("-", "_")] = _tool(name)
+    return env
+
+
+def _run_build(folder: Path, progress, poll_s: float) -> dict:
+    """Run Amaranth's build script in ``folder`` with the YoWASP tools; seconds per step."""
+    env = _env()
     log = folder / "build.log"
     seconds, step, t_step = {}, None, time.perf_counter()
     t_report = t_step
@@ -301,7 +307,7 @@ def tool_versions(folder: Path | None = None) -> dict:
             out["yosys"] = mo.group(1) + (")" if "(" in mo.group(1) else "")
     try:
         res = subprocess.run([_tool("nextpnr-ecp5"), "--version"], capture_output=True, text=True,
-                             timeout=120)
+                             timeout=600, env=_env())
         text = (res.stdout + res.stderr).strip().splitlines()
         out["nextpnr-ecp5"] = text[0].strip() if text else None
     except (PnrError, OSError, subprocess.TimeoutExpired):
