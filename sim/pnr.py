@@ -51,7 +51,7 @@ from golden.io import InputError
 from .flow import BLOCKS, module_name
 
 __all__ = ["BOARDS", "NAME", "PnrError", "TimingError", "ECP5Platform", "BlockPins", "make_platform",
-           "design", "read_pins", "place_and_route", "summarize", "critical_path", "block_of",
+           "design", "read_pins", "place_and_route", "summarize", "critical_path", "main_path", "block_of",
            "timing_failure", "tool_versions"]
 
 #: Boards (parts) the flow can target: name -> (device, package, speed grade, description).
@@ -367,6 +367,16 @@ def critical_path(entry: dict) -> dict:
             "cells": len(cells), "blocks": blocks, "steps": steps}
 
 
+def main_path(paths: list) -> dict | None:
+    """The longest register-to-register path within one clock (nextpnr also reports paths between
+    clocks and to or from the pins); the longest of all when there is none."""
+    def edge(name):
+        return str(name or "").startswith(("posedge ", "negedge "))
+    inner = [p for p in paths if edge(p["from"]) and p["from"].split()[-1] == str(p["to"]).split()[-1]]
+    pool = inner or paths
+    return max(pool, key=lambda p: p["delay_ns"]) if pool else None
+
+
 def summarize(nextpnr: dict, cells: dict, package: str | None = None) -> dict:
     """Utilisation, Fmax and critical paths from nextpnr's ``--report`` JSON and the cell counts (IO
     against the user I/Os of ``package`` when :data:`PACKAGE_IO` knows it)."""
@@ -437,7 +447,7 @@ def place_and_route(cfg: Config, board: str = "ecp5-85f", out: Path = Path("buil
                         f"{platform._nextpnr_package_options[platform.package].upper()} "
                         f"--speed {platform.speed}",
         "freq_mhz": float(freq_mhz), "seed": seed, **rep,
-        "critical_path": rep["critical_paths"][0] if rep["critical_paths"] else None,
+        "critical_path": main_path(rep["critical_paths"]),
         "bitstream": f"{NAME}.bit", "bitstream_bytes": (out / f"{NAME}.bit").stat().st_size,
         "tools": tool_versions(out), "seconds": {**seconds, "total": round(time.perf_counter() - t0, 1)},
         "pins": len(pin_list), "pins_located": sum(1 for p in pin_list if p in platform.pins

@@ -59,7 +59,7 @@ def test_block_timing(smoother):
     (clock, f), = rep["fmax"].items()
     assert f["constraint_mhz"] == 100.0 and f["achieved_mhz"] > 100.0 and rep["timing_met"]
     cp = rep["critical_path"]
-    assert cp is rep["critical_paths"][0] or cp == rep["critical_paths"][0]
+    assert cp in rep["critical_paths"]
     assert cp["delay_ns"] == pytest.approx(cp["logic_ns"] + cp["routing_ns"], abs=2e-3)
     assert 0 < cp["delay_ns"] <= 1000 / f["achieved_mhz"] + 1e-3
     assert cp["steps"][0]["type"] == "clk-to-q" and cp["steps"][-1]["type"] == "setup"
@@ -158,6 +158,12 @@ def test_summary_of_a_nextpnr_report():
     assert cp["start"] == "board.top.engine.fitness.cost_FF" and cp["end"] == "board.top.ctrl.s_WAIT_FF"
     assert cp["blocks"] == ["board.top.engine.fitness", "board.top.ctrl"] and cp["cells"] == 3
     assert pnr.timing_failure(rep) == "timing not met after routing: clk 80.0 MHz < 100.0 MHz"
+    inter = {"from": "posedge clk", "to": "posedge clk2", "path": [{"type": "routing", "delay": 9.0}]}
+    pins = {"from": "<async>", "to": "posedge clk", "path": [{"type": "routing", "delay": 9.0}]}
+    paths = pnr.summarize({**NEXTPNR, "critical_paths": [inter, pins] + NEXTPNR["critical_paths"]},
+                          {})["critical_paths"]
+    assert pnr.main_path(paths) == cp and pnr.main_path(paths[:2])["delay_ns"] == 9.0
+    assert pnr.main_path([]) is None
     met = pnr.summarize({**NEXTPNR, "fmax": {"clk": {"achieved": 100.0, "constraint": 100.0}}}, {})
     assert met["timing_met"] and pnr.timing_failure(met) is None
     assert pnr.timing_failure(pnr.summarize({"fmax": {}}, {})) == "nextpnr reported no clock"
