@@ -8,11 +8,13 @@ from __future__ import annotations
 
 import argparse
 import ast
+import dataclasses
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from golden.config import Config  # noqa: E402
 from golden.io import InputError  # noqa: E402
 from golden.pipeline import parse_mode  # noqa: E402
 from sim.flow import BLOCKS  # noqa: E402
@@ -60,9 +62,13 @@ def main(argv=None) -> int:
 
     try:
         overrides = parse_set(args.set)
+        fields = [f.name for f in dataclasses.fields(Config)]
+        unknown = [k for k in overrides if k not in fields]
+        if unknown:
+            raise InputError(f"--set {unknown[0]}: not a configuration field; fields are {', '.join(fields)}")
         try:
             cfg = parse_mode(args.mode, **overrides)
-        except TypeError as exc:  # an unknown field
+        except TypeError as exc:  # a value of the wrong type
             raise InputError(f"--set: {exc}") from None
         pins = read_pins(Path(args.pins)) if args.pins else None
         rep = place_and_route(cfg, board=args.board, out=Path(args.out), seed=args.seed,

@@ -4,6 +4,9 @@ reading of nextpnr's output. The board itself takes tens of minutes (``make pnr`
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -12,6 +15,7 @@ from golden.io import InputError
 from sim import pnr
 
 CFG = preset("segment")
+SCRIPT = Path(__file__).resolve().parent.parent / "scripts" / "pnr.py"
 
 
 @pytest.fixture(scope="module")
@@ -167,3 +171,17 @@ def test_summary_of_a_nextpnr_report():
     met = pnr.summarize({**NEXTPNR, "fmax": {"clk": {"achieved": 100.0, "constraint": 100.0}}}, {})
     assert met["timing_met"] and pnr.timing_failure(met) is None
     assert pnr.timing_failure(pnr.summarize({"fmax": {}}, {})) == "nextpnr reported no clock"
+
+
+@pytest.mark.parametrize("args, match", [(["--set", "bogus=1"], "--set bogus: not a configuration field"),
+                                         (["--set", "lanes"], "--set 'lanes': expected key=value"),
+                                         (["--set", "lanes=7"], "lanes 7 must divide"),
+                                         (["--mode", "nope"], "unknown mode 'nope'"),
+                                         (["--pins", "missing.csv"], "pin file missing.csv")])
+def test_entry_user_mistakes(tmp_path, args, match):
+    res = subprocess.run([sys.executable, str(SCRIPT), *args, "--out", str(tmp_path / "x")],
+                         capture_output=True, text=True, cwd=tmp_path)
+    assert res.returncode == 2 and res.stdout == ""
+    lines = res.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("seeing-eye pnr: error: ") and match in lines[0]
+    assert not (tmp_path / "x").exists()
