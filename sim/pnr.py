@@ -51,8 +51,8 @@ from golden.io import InputError
 from .flow import BLOCKS, module_name
 
 __all__ = ["BOARDS", "NAME", "PnrError", "TimingError", "ECP5Platform", "BlockPins", "make_platform",
-           "design", "read_pins", "place_and_route", "summarize", "critical_path", "main_path", "block_of",
-           "timing_failure", "tool_versions"]
+           "design", "read_pins", "place_and_route", "summarize", "critical_path", "main_path", "fmax_log",
+           "block_of", "timing_failure", "tool_versions"]
 
 #: Boards (parts) the flow can target: name -> (device, package, speed grade, description).
 BOARDS = {
@@ -367,6 +367,18 @@ def critical_path(entry: dict) -> dict:
             "cells": len(cells), "blocks": blocks, "steps": steps}
 
 
+_FMAX_LINE = re.compile(r"Max frequency for clock\s+'([^']+)': ([\d.]+) MHz")
+
+
+def fmax_log(text: str) -> dict:
+    """nextpnr's successive Fmax estimates per clock from its log, in MHz: after placement, ..., and
+    after routing (the last, which the ``--report`` JSON holds)."""
+    out = {}
+    for mo in _FMAX_LINE.finditer(text):
+        out.setdefault(mo.group(1), []).append(float(mo.group(2)))
+    return out
+
+
 def main_path(paths: list) -> dict | None:
     """The longest register-to-register path within one clock (nextpnr also reports paths between
     clocks and to or from the pins); the longest of all when there is none."""
@@ -448,6 +460,7 @@ def place_and_route(cfg: Config, board: str = "ecp5-85f", out: Path = Path("buil
                         f"--speed {platform.speed}",
         "freq_mhz": float(freq_mhz), "seed": seed, **rep,
         "critical_path": main_path(rep["critical_paths"]),
+        "fmax_log": fmax_log((out / f"{NAME}.tim").read_text(errors="replace")),
         "bitstream": f"{NAME}.bit", "bitstream_bytes": (out / f"{NAME}.bit").stat().st_size,
         "tools": tool_versions(out), "seconds": {**seconds, "total": round(time.perf_counter() - t0, 1)},
         "pins": len(pin_list), "pins_located": sum(1 for p in pin_list if p in platform.pins

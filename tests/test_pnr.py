@@ -64,6 +64,8 @@ def test_block_timing(smoother):
     assert f["constraint_mhz"] == 100.0 and f["achieved_mhz"] > 100.0 and rep["timing_met"]
     cp = rep["critical_path"]
     assert cp in rep["critical_paths"]
+    estimates = rep["fmax_log"][clock]   # after placement, ..., after routing
+    assert len(estimates) >= 2 and estimates[-1] == pytest.approx(f["achieved_mhz"], abs=0.01)
     assert cp["delay_ns"] == pytest.approx(cp["logic_ns"] + cp["routing_ns"], abs=2e-3)
     assert 0 < cp["delay_ns"] <= 1000 / f["achieved_mhz"] + 1e-3
     assert cp["steps"][0]["type"] == "clk-to-q" and cp["steps"][-1]["type"] == "setup"
