@@ -52,7 +52,7 @@ from .flow import BLOCKS, module_name
 
 __all__ = ["BOARDS", "NAME", "PnrError", "TimingError", "ECP5Platform", "BlockPins", "make_platform",
            "design", "read_pins", "place_and_route", "summarize", "critical_path", "main_path", "fmax_log",
-           "block_of", "timing_failure", "tool_versions"]
+           "block_of", "register_of", "timing_failure", "tool_versions"]
 
 #: Boards (parts) the flow can target: name -> (device, package, speed grade, description).
 BOARDS = {
@@ -330,9 +330,11 @@ def _cell_types(netlist: dict) -> dict:
 
 
 def block_of(cell: str) -> str:
-    """The RTL block a cell of the flattened netlist lies in: its hierarchical name without the cell,
-    e.g. ``board.top.engine.fitness`` for ``board.top.engine.fitness.cost_SB_...``. Names that Yosys
-    made up (``$abc$...``) keep only the hierarchy in front of them."""
+    """The RTL hierarchy a cell's name places it in: the name up to its last dot, e.g.
+    ``board.top.engine`` for ``board.top.engine.c_sp11_TRELLIS_FF_Q_1``; names that Yosys made up
+    (``$abc$...``) keep only the hierarchy in front of them. Yosys names a LUT after the net it
+    drives, and a net may carry the name of any module it passes through, so for logic cells this is
+    a hint; the start and end registers are what a reading of the path rests on."""
     parts = cell.split(".")
     kept = []
     for p in parts[:-1]:
@@ -340,6 +342,21 @@ def block_of(cell: str) -> str:
             break
         kept.append(p)
     return ".".join(kept) or "(top)"
+
+
+_FF_SUFFIX = re.compile(r"_TRELLIS_FF_Q(?:_(\d+))?$")
+
+
+def register_of(cell: str | None) -> str | None:
+    """The register a flip-flop cell holds a bit of, with the bit: ``board.top.engine.c_sp11[1]`` for
+    ``board.top.engine.c_sp11_TRELLIS_FF_Q_1`` (Yosys names a flip-flop after its register); any
+    other cell (a block RAM, a multiplier, a pad) as it is named."""
+    if cell is None:
+        return None
+    mo = _FF_SUFFIX.search(cell)
+    if not mo:
+        return cell
+    return f"{cell[:mo.start()]}[{mo.group(1) or 0}]"
 
 
 def critical_path(entry: dict) -> dict:
@@ -364,6 +381,8 @@ def critical_path(entry: dict) -> dict:
     return {"from": entry.get("from"), "to": entry.get("to"), "delay_ns": round(logic + routing, 3),
             "logic_ns": round(logic, 3), "routing_ns": round(routing, 3),
             "start": cells[0] if cells else None, "end": cells[-1] if cells else None,
+            "start_register": register_of(cells[0] if cells else None),
+            "end_register": register_of(cells[-1] if cells else None),
             "cells": len(cells), "blocks": blocks, "steps": steps}
 
 

@@ -163,6 +163,9 @@ def test_summary_of_a_nextpnr_report():
     assert (cp["delay_ns"], cp["logic_ns"], cp["routing_ns"]) == (2.85, 0.85, 2.0)
     assert cp["start"] == "board.top.engine.fitness.cost_FF" and cp["end"] == "board.top.ctrl.s_WAIT_FF"
     assert cp["blocks"] == ["board.top.engine.fitness", "board.top.ctrl"] and cp["cells"] == 3
+    assert cp["start_register"] == "board.top.engine.fitness.cost_FF" and cp["end_register"] == cp["end"]
+    assert pnr.register_of("board.top.engine.c_sp11_TRELLIS_FF_Q_1") == "board.top.engine.c_sp11[1]"
+    assert pnr.register_of("block.win2_TRELLIS_FF_Q") == "block.win2[0]"
     assert pnr.timing_failure(rep) == "timing not met after routing: clk 80.0 MHz < 100.0 MHz"
     inter = {"from": "posedge clk", "to": "posedge clk2", "path": [{"type": "routing", "delay": 9.0}]}
     pins = {"from": "<async>", "to": "posedge clk", "path": [{"type": "routing", "delay": 9.0}]}
