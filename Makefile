@@ -19,6 +19,7 @@ BOARD     ?= ecp5-85f
 PNR_SEED  ?= 1
 PINS      ?=
 BLOCK     ?=
+SYNTH_OPTS ?=
 
 .PHONY: install test test-all lint evaluate demo sim sim-icarus warn-soak verilog ise synth pnr clean
 
@@ -70,11 +71,11 @@ synth: $(STAMP)
 # Place and route on an ECP5 (Yosys, nextpnr-ecp5, ecppack from PyPI): tens of minutes for the board.
 # MODE= (default paper), SET="k=v ..." (configuration overrides), BOARD= (ecp5-85f), CLOCK_MHZ=, PNR_SEED=,
 # PINS= (placeholder,ball[,io_type] per line; default: nextpnr places every pin),
-# BLOCK= (one block of sim/flow.py BLOCKS instead of the board).
+# BLOCK= (one block of sim/flow.py BLOCKS instead of the board), SYNTH_OPTS= (e.g. -noabc9).
 pnr: $(STAMP)
 	$(BIN)/python scripts/pnr.py --mode $(MODE) --board $(BOARD) --freq-mhz $(CLOCK_MHZ) --seed $(PNR_SEED) \
 	  $(if $(SET),--set "$(SET)") $(if $(PINS),--pins $(PINS)) $(if $(BLOCK),--block $(BLOCK)) \
-	  --out $(or $(OUT),build/pnr)
+	  $(if $(SYNTH_OPTS),--synth-opts="$(SYNTH_OPTS)") --out $(or $(OUT),build/pnr)
 
 clean:
 	rm -rf build .pytest_cache

@@ -1,5 +1,5 @@
 """``scripts/pnr.py [--mode M] [--set "k=v ..."] [--board B] [--block B] [--seed N] [--freq-mhz F]
-[--pins FILE] [--out DIR]``: place and route on an ECP5 with the open toolchain
+[--pins FILE] [--synth-opts OPTS] [--out DIR]``: place and route on an ECP5 with the open toolchain
 (:func:`sim.pnr.place_and_route`), the entry of ``make pnr``. Exit status 0 when every clock meets
 ``--freq-mhz`` after routing, 1 when one does not or a tool fails (one line on stderr; the report is
 still written when routing finished), 2 on a user mistake."""
@@ -54,6 +54,7 @@ def main(argv=None) -> int:
     p.add_argument("--freq-mhz", type=float, default=100.0, help="clock constraint (default 100)")
     p.add_argument("--pins", default=None, help="pin file: placeholder,ball[,io_type] per line (the "
                    "pins.csv of a build, filled in); default: every pin placed by nextpnr")
+    p.add_argument("--synth-opts", default="", help="extra synth_ecp5 options, e.g. -noabc9")
     p.add_argument("--out", default="build/pnr", help="build folder (default build/pnr)")
     args = p.parse_args(argv)
 
@@ -72,7 +73,8 @@ def main(argv=None) -> int:
             raise InputError(f"--set: {exc}") from None
         pins = read_pins(Path(args.pins)) if args.pins else None
         rep = place_and_route(cfg, board=args.board, out=Path(args.out), seed=args.seed,
-                              freq_mhz=args.freq_mhz, progress=progress, block=args.block, pins=pins)
+                              freq_mhz=args.freq_mhz, progress=progress, block=args.block, pins=pins,
+                              synth_opts=args.synth_opts)
     except InputError as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 2

@@ -440,11 +440,13 @@ def timing_failure(report: dict) -> str | None:
 
 def place_and_route(cfg: Config, board: str = "ecp5-85f", out: Path = Path("build/pnr"), seed: int = 1,
                     freq_mhz: float = 100.0, progress=None, block: str = "board", pins: dict | None = None,
-                    poll_s: float = 5.0) -> dict:
+                    synth_opts: str = "", poll_s: float = 5.0) -> dict:
     """Synthesize, place, route and pack ``block`` (default the board) of ``cfg`` on ``board``.
 
     Writes the build into ``out`` (created) and ``out/report.json``; returns the report. Raises
-    :class:`TimingError` after writing the report when a clock misses ``freq_mhz``."""
+    :class:`TimingError` after writing the report when a clock misses ``freq_mhz``. ``synth_opts``
+    are extra ``synth_ecp5`` options (Amaranth's ``synth_opts`` override), e.g. ``-noabc9``: Yosys 0.71's
+    ABC9 mapping fails an assertion on the paper-mode board (``ABC_OPS_REINTEGRATE``)."""
     if not isinstance(seed, int) or seed < 0:
         raise InputError(f"seed {seed!r}: must be a non-negative integer")
     platform = make_platform(cfg, board, freq_mhz, pins)
@@ -456,7 +458,7 @@ def place_and_route(cfg: Config, board: str = "ecp5-85f", out: Path = Path("buil
                  "elaborating")
     # Placeholder pins are not in the LPF: nextpnr places them.
     nextpnr_opts = f"--report {NEXTPNR_REPORT} --seed {seed} --timing-allow-fail --lpf-allow-unconstrained"
-    plan = platform.prepare(top, name=NAME, emit_src=False, nextpnr_opts=nextpnr_opts)
+    plan = platform.prepare(top, name=NAME, emit_src=False, nextpnr_opts=nextpnr_opts, synth_opts=synth_opts)
     for stale in (NEXTPNR_REPORT, f"{NAME}.rpt", f"{NAME}.tim", f"{NAME}.bit", f"{NAME}.svf", "report.json"):
         (out / stale).unlink(missing_ok=True)
     pin_list = [p for _, p, _ in platform.iter_port_constraints_bits()]
@@ -477,7 +479,7 @@ def place_and_route(cfg: Config, board: str = "ecp5-85f", out: Path = Path("buil
         "nextpnr_part": f"{platform._nextpnr_device_options[platform.device]} --package "
                         f"{platform._nextpnr_package_options[platform.package].upper()} "
                         f"--speed {platform.speed}",
-        "freq_mhz": float(freq_mhz), "seed": seed, **rep,
+        "freq_mhz": float(freq_mhz), "seed": seed, "synth_opts": synth_opts, **rep,
         "critical_path": main_path(rep["critical_paths"]),
         "fmax_log": fmax_log((out / f"{NAME}.tim").read_text(errors="replace")),
         "bitstream": f"{NAME}.bit", "bitstream_bytes": (out / f"{NAME}.bit").stat().st_size,
