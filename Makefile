@@ -71,7 +71,7 @@ synth: $(STAMP)
 # Place and route on an ECP5 (Yosys, nextpnr-ecp5, ecppack from PyPI): tens of minutes for the board.
 # MODE= (default paper), SET="k=v ..." (configuration overrides), BOARD= (ecp5-85f), CLOCK_MHZ=, PNR_SEED=,
 # PINS= (placeholder,ball[,io_type] per line; default: nextpnr places every pin),
-# BLOCK= (one block of sim/flow.py BLOCKS instead of the board), SYNTH_OPTS= (e.g. -noabc9).
+# BLOCK= (one block of sim/flow.py BLOCKS instead of the board), SYNTH_OPTS= (extra synth_ecp5 options).
 pnr: $(STAMP)
 	$(BIN)/python scripts/pnr.py --mode $(MODE) --board $(BOARD) --freq-mhz $(CLOCK_MHZ) --seed $(PNR_SEED) \
 	  $(if $(SET),--set "$(SET)") $(if $(PINS),--pins $(PINS)) $(if $(BLOCK),--block $(BLOCK)) \

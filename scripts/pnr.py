@@ -54,7 +54,7 @@ def main(argv=None) -> int:
     p.add_argument("--freq-mhz", type=float, default=100.0, help="clock constraint (default 100)")
     p.add_argument("--pins", default=None, help="pin file: placeholder,ball[,io_type] per line (the "
                    "pins.csv of a build, filled in); default: every pin placed by nextpnr")
-    p.add_argument("--synth-opts", default="", help="extra synth_ecp5 options, e.g. -noabc9")
+    p.add_argument("--synth-opts", default="", help="extra synth_ecp5 options, e.g. -nowidelut")
     p.add_argument("--out", default="build/pnr", help="build folder (default build/pnr)")
     args = p.parse_args(argv)
 
