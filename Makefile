@@ -17,11 +17,17 @@ LEFT      ?=
 RIGHT     ?=
 WAVES     ?=
 JOBS      ?= 2
+SET       ?=
+BOARD     ?= ecp5-85f
+PNR_SEED  ?= 1
+PINS      ?=
+BLOCK     ?=
+SYNTH_OPTS ?=
 
 # The configuration options every command takes: MODE=, CONFIG=FILE.toml and SET="key=value key=value".
 CFG_ARGS = $(if $(MODE),--mode $(MODE)) $(if $(CONFIG),--config "$(CONFIG)") $(foreach s,$(SET),--set $(s))
 
-.PHONY: install test test-all lint evaluate demo sim sim-icarus warn-soak bench-warner verilog ise synth config clean
+.PHONY: install test test-all lint evaluate demo sim sim-icarus warn-soak bench-warner verilog ise synth pnr config clean
 
 install: $(STAMP)
 
@@ -75,6 +81,15 @@ synth: $(STAMP)
 
 config: $(STAMP)
 	$(BIN)/seeing-eye config $(CFG_ARGS)
+
+# Place and route on an ECP5 (Yosys, nextpnr-ecp5, ecppack from PyPI): tens of minutes for the board.
+# MODE= (default paper), SET="k=v ..." (configuration overrides), BOARD= (ecp5-85f), CLOCK_MHZ=, PNR_SEED=,
+# PINS= (placeholder,ball[,io_type] per line; default: nextpnr places every pin),
+# BLOCK= (one block of sim/flow.py BLOCKS instead of the board), SYNTH_OPTS= (extra synth_ecp5 options).
+pnr: $(STAMP)
+	$(BIN)/python scripts/pnr.py --mode $(or $(MODE),paper) --board $(BOARD) --freq-mhz $(CLOCK_MHZ) --seed $(PNR_SEED) \
+	  $(if $(SET),--set "$(SET)") $(if $(PINS),--pins $(PINS)) $(if $(BLOCK),--block $(BLOCK)) \
+	  $(if $(SYNTH_OPTS),--synth-opts="$(SYNTH_OPTS)") --out $(or $(OUT),build/pnr)
 
 clean:
 	rm -rf build .pytest_cache
