@@ -155,7 +155,7 @@ def match_rows(left, right, rows, cam: Camera, matcher: str, frame_seed: int, co
         full_l[rows], full_r[rows] = left, right
         return match_frame(full_l, full_r, cfg, frame_seed, rows).disparity[rows]
     if matcher in ("bm", "sgbm"):
-        cfg = dataclasses.replace(config or preset("paper"), width=cam.width, height=cam.height)
+        cfg = config or preset("paper")  # the range only; OpenCV takes any width
         name = {"bm": "StereoBM", "sgbm": "StereoSGBM"}[matcher]
         return run_anchor(name, np.ascontiguousarray(left), np.ascontiguousarray(right), cfg)[0]
     raise ValueError(f"unknown matcher {matcher!r}; matchers are {', '.join(MATCHERS)}")
