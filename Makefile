@@ -14,9 +14,10 @@ OUT       ?=
 LEFT      ?=
 RIGHT     ?=
 WAVES     ?=
+BUDGET    ?=
 JOBS      ?= 2
 
-.PHONY: install test test-all lint evaluate demo sim sim-icarus warn-soak verilog ise synth clean
+.PHONY: install test test-all lint evaluate throughput demo sim sim-icarus warn-soak verilog ise synth clean
 
 install: $(STAMP)
 
@@ -41,10 +42,15 @@ demo: $(STAMP)
 evaluate: $(STAMP)
 	$(BIN)/python scripts/evaluate.py --out docs --readme README.md
 
+# docs/throughput.md: the cycle bounds, the demo pair on Verilator per mode, the cap's accuracy cost
+# (tens of minutes; --parts bounds,rtl,accuracy runs a part alone).
+throughput: $(STAMP)
+	$(BIN)/python scripts/throughput.py --out docs
+
 sim: $(STAMP)
 	$(BIN)/seeing-eye sim --simulator $(SIM) --mode $(MODE) --seed $(SEED) --clock-mhz $(CLOCK_MHZ) \
 	  $(if $(LEFT),--left $(LEFT)) $(if $(RIGHT),--right $(RIGHT)) $(if $(LINES),--lines $(LINES)) \
-	  $(if $(OUT),--out $(OUT)) $(if $(WAVES),--waves)
+	  $(if $(OUT),--out $(OUT)) $(if $(WAVES),--waves) $(if $(BUDGET),--budget)
 
 # The full default frame on Icarus: hours (about 10 h paper, 3 h segment on this machine).
 sim-icarus: $(STAMP)

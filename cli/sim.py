@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 import sys
 
+from golden.cycles import has_model
 from sim.hdl import SIMULATORS, SimulatorMissing, check_simulator, tool_env
 from sim.simulate import simulate_pair
 
@@ -35,6 +36,8 @@ def add_parser(sub):
     s.add_argument("--waves", action="store_true", help="write an FST waveform (large for a frame)")
     s.add_argument("--vs-native", action="store_true",
                    help="also run the native Verilator harness and report the speed ratio")
+    s.add_argument("--budget", action="store_true",
+                   help="fail (exit 1) when the frame takes more cycles than the configured bound")
     s.set_defaults(func=run)
 
 
@@ -71,6 +74,9 @@ def simulate(left=None, right=None, gt=None, mode="paper", seed=0, lines=None, o
 
 
 def run(args) -> int:
+    if args.budget and not has_model(parse_mode(args.mode)):
+        raise UserError(f"--budget: mode {args.mode} has no cycle bound (golden/cycles.py models the "
+                        "segment GA with its sweep)")
     rep = simulate(args.left, args.right, args.gt, args.mode, args.seed, args.lines, args.out,
                    args.simulator, args.clock_mhz, args.waves, args.vs_native)
     cpl = rep["cycles_per_line"]
@@ -80,12 +86,17 @@ def run(args) -> int:
         f"seeing-eye sim: {rep['simulator']}, mode {rep['mode']}, {rep['width']}x{rep['height']}, "
         f"{rep['lines_checked']} lines checked against the golden model",
         f"  lines mismatched : {rep['lines_mismatched']}",
-        f"  cycles per line  : min {cpl['min']}  median {cpl['median']:.0f}  max {cpl['max']}",
-        f"  cycles in total  : {rep['cycles_total']}",
+        f"  cycles per line  : min {cpl['min']}  median {cpl['median']:.0f}  worst {cpl['max']}",
+        f"  cycles in total  : {rep['cycles_total']}  (frame latency {rep['frame_latency_ms']:.2f} ms, "
+        f"first pixel in to last disparity out)",
         f"  frame rate       : {fps:.2f} fps at {rep['clock_hz'] / 1e6:g} MHz ({kind})",
         f"  wall time        : {rep['wall_s']} s simulation + {rep['build_s']} s build "
         f"(golden model {rep['golden_s']} s)",
     ]
+    if rep["frame_cycle_bound"] is not None:
+        lines.append(f"  cycle bound      : line {rep['line_cycle_bound']}, frame {rep['frame_cycle_bound']} "
+                     f"({rep['frame_bound_fps']:.2f} fps); {rep['cycle_model_mismatches']} lines differ "
+                     f"from the cycle model")
     if "speed_ratio_vs_native" in rep:
         lines.append(f"  vs native        : {rep['speed_ratio_vs_native']}x the native Verilator run "
                      f"({rep['native_wall_s']} s)")
@@ -101,5 +112,10 @@ def run(args) -> int:
                  f"golden {first['golden']}")
         print(f"seeing-eye sim: error: {rep['lines_mismatched']} lines differ from the golden model; "
               f"line {first['line']} {where} (1/{parse_mode(args.mode).spacing} px)", file=sys.stderr)
+        return 1
+    if args.budget and not rep["within_bound"]:
+        print(f"seeing-eye sim: error: over budget: the frame took {rep['cycles_total']} cycles (worst line "
+              f"{rep['cycles_worst_line']}), the bound is {rep['frame_cycle_bound']} (line "
+              f"{rep['line_cycle_bound']})", file=sys.stderr)
         return 1
     return 0

@@ -14,7 +14,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
-__all__ = ["Config", "ConfigError", "MODES", "preset"]
+__all__ = ["Config", "ConfigError", "MODES", "SEGMENT_GENERATION_CAP", "preset"]
 
 
 class ConfigError(ValueError):
@@ -29,6 +29,12 @@ SEGMENT_STEPS = (
     -16, -11, -8, -6, -5, -4, -3, -3, -2, -2, -2, -1, -1, -1, -1, -1,
     1, 1, 1, 1, 1, 2, 2, 2, 3, 3, 4, 5, 6, 8, 11, 16,
 )
+
+
+#: Generation cap of the recommended (segment) mode: the largest cap whose frame bound
+#: (:func:`golden.cycles.frame_cycle_bound`) keeps 30 frames per second at 100 MHz with a margin
+#: (14: 3,192,167 cycles, 31.3 fps; 15 would give 29.9). See ``docs/throughput.md``.
+SEGMENT_GENERATION_CAP = 14
 
 
 @dataclass(frozen=True)
@@ -82,6 +88,20 @@ class Config:
         keep only the last ``seed_lag`` results; ``steps`` is the mutation step table, indexed by
         the top five bits of an Rnd256 draw; ``stall_generations`` > 0 stops a line after that many
         generations without any change of the elite citizen.
+
+    Cycles and the frame-rate bound (:mod:`golden.cycles`, ``docs/throughput.md``)
+        ``generations`` caps every line, so the segment GA's cycles are bounded for any input. With
+        ``II = width // lanes``, ``D = fitness_depth``, ``L = (disp_max - disp_min) // sweep_step + 1``
+        sweep levels, ``a = ceil(n_genes / 2)`` and ``T = ceil(log4 n_genes)`` (at least 1), a line takes
+        at most (exactly, for an even number of genes, when it runs every generation unseeded)::
+
+            line_bound  = (L + 1) * II + 2 * (D + 1) + width // lanes + 4 + generations * gen_max
+            gen_max     = a + 1 + (population - 2) * max(II, a + 2) + II + D + 1 + T + 2
+            frame_bound = 7 + width + height * (line_bound + 1)
+
+        The recommended mode (640x480, 20 lanes, 64 levels, 10 citizens, 32 genes) has gen_max = 322
+        and line_bound = 2,140 + 322 x generations; its cap of 14 generations gives 6,648 cycles a
+        line and 3,192,167 a frame: 31.3 frames per second at 100 MHz, whatever the cameras see.
     """
 
     mode: str = "paper"
@@ -242,7 +262,8 @@ class Config:
 #: Named modes, the paper's first and the recommended one second.
 MODES = {
     "paper": dict(),
-    "segment": dict(algorithm="segment", init_sweep=True, seed_prev_line=True, stall_generations=4),
+    "segment": dict(algorithm="segment", init_sweep=True, seed_prev_line=True, stall_generations=4,
+                    generations=SEGMENT_GENERATION_CAP),
 }
 
 

@@ -14,11 +14,38 @@ import numpy as np
 from accuracy.metrics import metrics
 from accuracy.pictures import colorize, grey_panel, strip, write_png
 from golden.config import Config
+from golden.cycles import frame_cycle_bound, has_model, line_cycle_bound, line_cycles
 from golden.frame import match_frame
 
 from . import cosim
 
-__all__ = ["simulate_pair"]
+__all__ = ["cycle_report", "simulate_pair"]
+
+
+def cycle_report(rec, golden, cfg: Config, sel: range, clock: float) -> dict:
+    """Worst and median cycles per line, the frame latency (first camera pixel in to the last
+    disparity beat out: the harness counts one cycle before the first pixel) and, where
+    :mod:`golden.cycles` models the mode, the bounds and the lines whose cycles differ from the model."""
+    done = [y for y in sel if y in rec.stats]
+    per_line = np.array([rec.stats[y][0] for y in done]) if done else np.zeros(1, dtype=np.int64)
+    out = {"cycles_worst_line": int(per_line.max()), "cycles_median_line": float(np.median(per_line)),
+           "frame_latency_ms": max(rec.frame_cycles - 1, 0) / clock * 1e3,
+           "line_cycle_bound": None, "frame_cycle_bound": None, "cycle_model_mismatches": None}
+    if has_model(cfg):
+        bound = frame_cycle_bound(cfg, list(sel))
+        wrong = []
+        for j, y in enumerate(sel):
+            if y not in rec.stats:
+                continue
+            res, k = golden.line_result(y)
+            model = line_cycles(cfg, int(res.generations[k]), j > 0 and cfg.seed_prev_line)
+            if rec.stats[y][0] != model:
+                wrong.append({"line": int(y), "rtl": rec.stats[y][0], "model": model})
+        out.update(line_cycle_bound=line_cycle_bound(cfg), frame_cycle_bound=bound,
+                   frame_bound_fps=clock / bound if bound else None,
+                   cycle_model_mismatches=len(wrong), cycle_model_first=wrong[:5],
+                   within_bound=bool(rec.frame_cycles <= bound and per_line.max() <= line_cycle_bound(cfg)))
+    return out
 
 
 def simulate_pair(l_img, r_img, truth, info: dict, cfg: Config, sel: range, seed: int, stage: str, work: str,
@@ -59,6 +86,7 @@ def simulate_pair(l_img, r_img, truth, info: dict, cfg: Config, sel: range, seed
         "cycles_per_line": {"min": int(per_line.min()), "median": float(np.median(per_line)),
                             "max": int(per_line.max()), "mean": float(per_line.mean())},
         "generations_per_line": float(np.mean([rec.stats[y][1] for y in done])) if done else 0.0,
+        **cycle_report(rec, golden, cfg, sel, clock_mhz * 1e6),
         "clock_hz": clock,
         "fps": clock / rec.frame_cycles if full and rec.frame_cycles else None,
         "fps_estimate": clock / (per_line.mean() * cfg.height),

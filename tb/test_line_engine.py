@@ -20,6 +20,7 @@ from amaranth.lib.wiring import In, Out
 
 from common import Clocked, env_config, env_json, env_seed, pack, run_block
 from golden.config import Config, preset
+from golden.cycles import line_cycle_bound, line_cycles
 from golden.fitness import total
 from golden.ga import match_lines
 
@@ -246,6 +247,11 @@ async def run_lines(dut, ys, seeded_first=False, gap=0, corrupt=False, reload=Tr
         await run_line(dut, cfg, y, seeded, frame_seed, limit=400_000 * (gap + 1))
         got = await read_results(dut, cfg)
         compare(y, got, res, 0, il[y], ir[y], cfg, corrupt=corrupt and j == len(ys) - 1)
+        if cfg.algorithm == "segment" and gap == 0:  # the cycle model assumes the FIFO keeps ahead
+            model = line_cycles(cfg, int(res.generations[0]), seeded)
+            assert got["cycles"] == model, (f"line {y}: {got['cycles']} cycles, the cycle model "
+                                            f"(golden/cycles.py) says {model}")
+            assert model <= line_cycle_bound(cfg), f"line {y}: {model} cycles above the line bound"
         prev = res.genes.astype(np.int16)
         stats.append({"line": int(y), "cycles": got["cycles"], "generations": got["generations"]})
         dut._log.info(f"line {y}: {got['cycles']} cycles, {got['generations']} generations, "

@@ -1,0 +1,222 @@
+#!/usr/bin/env python3
+"""Throughput of each mode: the guaranteed cycles per frame, the frames per second at 100 MHz, the
+measured cycles on the demo pair, and the accuracy cost of the segment mode's generation cap.
+
+``make throughput`` (``python scripts/throughput.py``) regenerates ``docs/throughput.md`` and
+``docs/throughput.json``. Three parts, each can be run alone with ``--parts`` (the others are kept
+from the existing JSON):
+
+``bounds``    the cycle model (:mod:`golden.cycles`): line and frame bounds of each configuration;
+``rtl``       ``seeing-eye sim`` on the demo pair for each mode (Verilator; minutes): the measured
+              cycles per frame, worst and median cycles per line, frame latency;
+``accuracy``  bad-2 of the golden model on the development set (the demo pair and the Middlebury
+              pairs in ``--data``, each resized to 640x480 with INTER_AREA, the ground truth scaled,
+              disp_max the 0.99 quantile of its known values, at most 127), with and without the cap
+              (tens of minutes on one core).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from accuracy.io import demo_pair
+from accuracy.metrics import metrics
+from cli.sim import simulate
+from golden.config import MODES, preset
+from golden.cycles import frame_cycle_bound, frame_cycles, line_cycle_bound, line_cycles
+from golden.frame import match_frame
+
+ROOT = Path(__file__).resolve().parent.parent
+CLOCK_HZ = 100e6
+DATA = Path("/work/shared/data/middlebury")
+
+#: The configurations of the accuracy table: (name, what it is, overrides of preset("segment")).
+VARIANTS = [
+    ("uncapped", "segment mode, 100 generations (the cap before issue 17)", {"generations": 100}),
+    ("cap 14 (recommended)", "segment mode as shipped: at most 14 generations", {}),
+    ("60 fps: sweep step 2, cap 7", "every other disparity level in the sweep, at most 7 generations",
+     {"sweep_step": 2, "generations": 7}),
+]
+
+
+def bounds() -> dict:
+    """Line and frame bounds from the cycle model, for the configurations it covers."""
+    out = {}
+    for name, over in [("segment", {})] + [(v[0], v[2]) for v in VARIANTS if v[2]]:
+        cfg = preset("segment", **over)
+        out[name] = {"generations": cfg.generations, "sweep_step": cfg.sweep_step,
+                     "line_bound": line_cycle_bound(cfg), "frame_bound": frame_cycle_bound(cfg),
+                     "fps_bound": CLOCK_HZ / frame_cycle_bound(cfg)}
+    return out
+
+
+def rtl(build: Path) -> dict:
+    """``seeing-eye sim`` on the demo pair, every mode, Verilator."""
+    out = {}
+    for mode in MODES:
+        rep = simulate(mode=mode, out=str(build / f"throughput-{mode}"), quiet=True)
+        out[mode] = {k: rep[k] for k in ("cycles_total", "cycles_per_line", "frame_latency_ms",
+                                         "lines_mismatched", "fps", "generations_per_line")}
+        out[mode]["bound"] = rep.get("frame_cycle_bound")
+        print(f"rtl {mode}: {rep['cycles_total']:,} cycles, {rep['lines_mismatched']} mismatched")
+    return out
+
+
+def development_set(data: Path):
+    """(name, left, right, truth, disp_max) of the demo pair and every pair in ``data``."""
+    cfg = preset("segment")
+    left, right, truth, _ = demo_pair(cfg)
+    yield "motorcycle (demo)", left, right, truth, cfg.disp_max
+    for d in sorted(p for p in data.iterdir() if (p / "gt_left.npy").exists()):
+        left = cv2.imread(str(d / "left.png"), cv2.IMREAD_GRAYSCALE)
+        right = cv2.imread(str(d / "right.png"), cv2.IMREAD_GRAYSCALE)
+        gt = np.load(d / "gt_left.npy").astype(np.float32)
+        h, w = left.shape
+        size = (cfg.width, cfg.height)
+        left = cv2.resize(left, size, interpolation=cv2.INTER_AREA)
+        right = cv2.resize(right, size, interpolation=cv2.INTER_AREA)
+        gt = cv2.resize(gt, size, interpolation=cv2.INTER_NEAREST) * np.float32(cfg.width / w)
+        gt[~np.isfinite(gt)] = np.nan
+        q = float(np.quantile(gt[np.isfinite(gt)], 0.99))
+        yield d.name, left, right, gt, min(127, int(math.ceil(q)))
+
+
+def accuracy(data: Path) -> dict:
+    """bad-2 (and the cycles) of each variant on each pair of the development set, golden model."""
+    out = {}
+    for name, left, right, truth, disp_max in development_set(data):
+        row = {"disp_max": disp_max}
+        for vname, _, over in VARIANTS:
+            cfg = dataclasses.replace(preset("segment", **over), disp_max=disp_max)
+            t0 = time.perf_counter()
+            f = match_frame(left, right, cfg, 0)
+            gens = f.per_line("generations")
+            seeded = np.arange(cfg.height) > 0
+            per_line = [line_cycles(cfg, int(g), bool(s)) for g, s in zip(gens, seeded)]
+            m = metrics(f.disparity, truth)
+            row[vname] = {"bad2": m["bad2"], "mae": m["mae"], "generations_max": int(gens.max()),
+                          "generations_median": float(np.median(gens)),
+                          "line_cycles_max": int(max(per_line)),
+                          "frame_cycles": frame_cycles(cfg, per_line),
+                          "frame_bound": frame_cycle_bound(cfg)}
+            print(f"{name:18s} {vname:28s} bad-2 {m['bad2']:5.1f} %  gens max {gens.max():3d}  "
+                  f"{time.perf_counter() - t0:.0f} s", flush=True)
+        out[name] = row
+    return out
+
+
+def fmt_fps(cycles) -> str:
+    return f"{CLOCK_HZ / cycles:.1f}" if cycles else "-"
+
+
+def markdown(res: dict) -> str:
+    seg = preset("segment")
+    parts = [
+        "# Throughput: cycles per frame and the guaranteed frame rate",
+        "",
+        "Generated by `make throughput` (`scripts/throughput.py`); do not edit by hand. Frames per second",
+        "are at 100 MHz (the timing issue: 66 MHz is what an ECP5 routes today).",
+        "",
+        "## The bound (segment mode)",
+        "",
+        "The cycle model `golden/cycles.py` gives the exact cycles of a segment-mode line from the",
+        "configuration and the generations the golden model ran; the engine test checks it against the",
+        "RTL's own cycle counter on every line (`tb/test_line_engine.py`), and `tests/test_cycles.py`",
+        "checks the frame formula against the co-simulation. The generation cap (`generations`, 14 in the",
+        "segment preset) bounds every line, so every frame, for any input. With II = width / lanes,",
+        "D = fitness_depth, L = (disp_max - disp_min) / sweep_step + 1 sweep levels, a = ceil(n_genes / 2)",
+        "active genes and T = ceil(log4 n_genes) sum-tree stages:",
+        "",
+        "```",
+        "line_bound  = (L + 1) * II + 2 * (D + 1) + width / lanes + 4 + generations * gen_max",
+        "gen_max     = a + 1 + (population - 2) * max(II, a + 2) + II + D + 1 + T + 2",
+        "frame_bound = 7 + width + height * (line_bound + 1)",
+        "```",
+        "",
+        f"For the segment preset: II = {seg.width // seg.lanes}, D = {seg.fitness_depth}, L = 64, a = 16,"
+        " T = 3: gen_max = 322 and line_bound = 2,140 + 322 x generations.",
+        "",
+        "| configuration | generations cap | sweep step | line bound (cycles) | frame bound (cycles) | "
+        "guaranteed fps at 100 MHz |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for name, b in res.get("bounds", {}).items():
+        parts.append(f"| {name} | {b['generations']} | {b['sweep_step']} | {b['line_bound']:,} | "
+                     f"{b['frame_bound']:,} | {b['fps_bound']:.1f} |")
+    parts += [
+        "",
+        "The paper mode has no cycle model yet: its lines depend on the operators each bad citizen",
+        "draws, and it runs all 100 generations on real lines (out of scope of this table's bound).",
+        "",
+        "## Measured on the demo pair (`seeing-eye sim`, Verilator, every line bit-exact)",
+        "",
+        "| mode | cycles per frame | fps at 100 MHz | frame bound | cycles per line: median | worst | "
+        "frame latency (ms) | lines mismatched |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for mode, r in res.get("rtl", {}).items():
+        b = f"{r['bound']:,}" if r.get("bound") else "none"
+        cpl = r["cycles_per_line"]
+        parts.append(f"| {mode} | {r['cycles_total']:,} | {fmt_fps(r['cycles_total'])} | {b} | "
+                     f"{cpl['median']:,.0f} | {cpl['max']:,} | {r['frame_latency_ms']:.2f} | "
+                     f"{r['lines_mismatched']} |")
+    acc = res.get("accuracy", {})
+    if acc:
+        names = [v[0] for v in VARIANTS]
+        parts += [
+            "",
+            "## The accuracy cost of the cap (development set, golden model, seed 0)",
+            "",
+            "bad-2 in percent of the pixels with known ground truth (a pixel without an estimate counts",
+            "as bad). Each Middlebury pair is resized to 640x480 (INTER_AREA), its ground truth scaled, and",
+            "disp_max set to the 0.99 quantile of the scaled ground truth's known values (at most 127), so",
+            "the sweep and with it the bound grow with the pair's range; the frame bound column is that",
+            "pair's. Variants: " + "; ".join(f"**{n}**: {d}" for n, d, _ in VARIANTS) + ".",
+            "",
+            "| pair | disp_max | " + " | ".join(f"bad-2 {n}" for n in names) +
+            " | generations max (uncapped) | fps bound cap 14 | fps bound 60-fps variant |",
+            "| --- | --- | " + " | ".join("---" for _ in names) + " | --- | --- | --- |",
+        ]
+        for pair, row in acc.items():
+            cells = " | ".join(f"{row[n]['bad2']:.1f}" for n in names)
+            parts.append(f"| {pair} | {row['disp_max']} | {cells} | {row[names[0]]['generations_max']} | "
+                         f"{fmt_fps(row[names[1]]['frame_bound'])} | {fmt_fps(row[names[2]]['frame_bound'])} |")
+        means = " | ".join(f"{np.mean([r[n]['bad2'] for r in acc.values()]):.1f}" for n in names)
+        parts.append(f"| mean of {len(acc)} | | {means} | | | |")
+    return "\n".join(parts) + "\n"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default=str(ROOT / "docs"), help="folder of throughput.md/.json (docs)")
+    ap.add_argument("--parts", default="bounds,rtl,accuracy", help="comma-separated: bounds,rtl,accuracy")
+    ap.add_argument("--data", default=str(DATA), help="folder of the Middlebury development pairs")
+    ap.add_argument("--build", default=str(ROOT / "build"), help="folder for the co-simulations")
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    path = out / "throughput.json"
+    res = json.loads(path.read_text()) if path.exists() else {}
+    parts = set(args.parts.split(","))
+    if "bounds" in parts:
+        res["bounds"] = bounds()
+    if "rtl" in parts:
+        res["rtl"] = rtl(Path(args.build))
+    if "accuracy" in parts:
+        res["accuracy"] = accuracy(Path(args.data))
+    out.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(res, indent=2) + "\n")
+    (out / "throughput.md").write_text(markdown(res))
+    print(f"wrote {out / 'throughput.md'} and {path.name}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
