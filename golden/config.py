@@ -95,12 +95,12 @@ class Config:
         sweep levels, ``a = ceil(n_genes / 2)`` and ``T = ceil(log4 n_genes)`` (at least 1), a line takes
         at most (exactly, for an even number of genes, when it runs every generation unseeded)::
 
-            line_bound  = (L + 1) * II + 2 * (D + 1) + width // lanes + 4 + generations * gen_max
+            line_bound  = 1 + (L + 1) * II + 2 * (D + 1) + width // lanes + 4 + generations * gen_max
             gen_max     = a + 1 + (population - 2) * max(II, a + 2) + II + D + 1 + T + 2
-            frame_bound = 7 + width + height * (line_bound + 1)
+            frame_bound = 7 + width + height * line_bound
 
         The recommended mode (640x480, 20 lanes, 64 levels, 10 citizens, 32 genes) has gen_max = 322
-        and line_bound = 2,140 + 322 x generations; its cap of 14 generations gives 6,648 cycles a
+        and line_bound = 2,141 + 322 x generations; its cap of 14 generations gives 6,649 cycles a
         line and 3,192,167 a frame: 31.3 frames per second at 100 MHz, whatever the cameras see.
     """
 

@@ -13,21 +13,25 @@ generation g (``ceil(n/2)`` for even g, ``floor(n/2)`` for odd g), ``T`` the reg
 the four-input sum tree over the n segment costs (``ceil(log4 n)``, at least 1) and ``G`` the
 generations the line ran::
 
-    line = L * II + D + 1             SWEEP (without the sweep: BASECREATE, not modelled)
+    line = 1                          the start cycle (IDLE)
+         + L * II + D + 1             SWEEP (without the sweep: BASECREATE, not modelled)
          + II + D + 1                 BASE: the elite through the fitness module
          + sum over g < G of gen(g)   MUTANTS, WAIT, UPDATE
          + width // lanes + 4         OUT: fetch, the beats, the pipeline's two stages
     gen(g) = first(g) + (P - 2) * max(II, a_g + 2) + II + D + 1 + T + 2
     first(g) = 1 in generations 0 and 1 of a seeded line (mutant 0 is the block match), else a_g + 1
 
-``cycles`` as the engine reports it (``LineEngine.cycles``, read after ``done``) is this number.
+This is ``LineEngine.cycles`` read after ``done``: the cycles from the one that takes ``start`` to
+the one with ``done``, both included; the next line can start in the cycle after. The top level's
+``line_cycles`` (the co-simulation's per-line count) samples the counter in the ``done`` cycle
+itself, one less.
 
 The frame (``rtl/top.py`` under the harness ``sim/verilog/cosim_tb.v``): the cameras send a line in
 ``width`` cycles plus one, as soon as a line-memory pair is free; the engine starts a line when its
 last pixel is in (the smoothers' latency behind the camera) and the engine is idle, so while the
 engine is slower than the cameras the lines follow each other with one idle cycle between them::
 
-    frame = FRAME_LEAD + width + sum over lines of (line + 1)     (every line >= CAMERA_LINE cycles)
+    frame = FRAME_LEAD + width + sum over lines of line       (every line longer than the camera's)
 
 and a line faster than the cameras waits for its pixels instead (the bound takes the larger).
 """
@@ -96,7 +100,7 @@ def line_cycles(cfg: Config, generations: int, seeded: bool) -> int:
     evaluating the elite), ``seeded`` from the line before or not."""
     _check_segment(cfg)
     ii, depth = cfg.width // cfg.lanes, cfg.fitness_depth
-    fixed = (sweep_levels(cfg) * ii + depth + 1) + (ii + depth + 1) + cfg.width // cfg.lanes + OUT_EXTRA
+    fixed = 1 + (sweep_levels(cfg) * ii + depth + 1) + (ii + depth + 1) + cfg.width // cfg.lanes + OUT_EXTRA
     return fixed + sum(generation_cycles(cfg, g, seeded) for g in range(int(generations)))
 
 
@@ -112,12 +116,12 @@ def camera_line(cfg: Config) -> int:
 
 
 def frame_cycles(cfg: Config, per_line) -> int:
-    """Cycles of a frame whose matched lines took ``per_line`` cycles each, in processing order,
-    from reset to the last disparity beat (the co-simulation's ``cycles_total``), for a frame in which
-    every line is matched (the cameras never wait on skipped lines)."""
+    """Cycles of a frame whose matched lines took ``per_line`` cycles each (:func:`line_cycles`), in
+    processing order, from reset to the last disparity beat (the co-simulation's ``cycles_total``),
+    when lines 0, 1, ... are all matched (the cameras never wait on skipped lines): a full frame or
+    its top lines."""
     per_line = np.asarray(per_line, dtype=np.int64)
-    slowest_camera = camera_line(cfg) + 1
-    return int(FRAME_LEAD + cfg.width + np.maximum(per_line + 1, slowest_camera).sum())
+    return int(FRAME_LEAD + cfg.width + np.maximum(per_line, camera_line(cfg) + 1).sum())
 
 
 def frame_cycle_bound(cfg: Config, lines=None) -> int:
@@ -130,7 +134,7 @@ def frame_cycle_bound(cfg: Config, lines=None) -> int:
     if not len(sel):
         return 0
     streamed = int(sel.max()) + 1
-    return FRAME_LEAD + cfg.width + streamed * camera_line(cfg) + len(sel) * (line_cycle_bound(cfg) + 1)
+    return FRAME_LEAD + cfg.width + streamed * camera_line(cfg) + len(sel) * line_cycle_bound(cfg)
 
 
 def frame_fps_bound(cfg: Config, clock_hz: float = 100e6) -> float:

@@ -136,13 +136,13 @@ def markdown(res: dict) -> str:
         "active genes and T = ceil(log4 n_genes) sum-tree stages:",
         "",
         "```",
-        "line_bound  = (L + 1) * II + 2 * (D + 1) + width / lanes + 4 + generations * gen_max",
+        "line_bound  = 1 + (L + 1) * II + 2 * (D + 1) + width / lanes + 4 + generations * gen_max",
         "gen_max     = a + 1 + (population - 2) * max(II, a + 2) + II + D + 1 + T + 2",
-        "frame_bound = 7 + width + height * (line_bound + 1)",
+        "frame_bound = 7 + width + height * line_bound",
         "```",
         "",
         f"For the segment preset: II = {seg.width // seg.lanes}, D = {seg.fitness_depth}, L = 64, a = 16,"
-        " T = 3: gen_max = 322 and line_bound = 2,140 + 322 x generations.",
+        " T = 3: gen_max = 322 and line_bound = 2,141 + 322 x generations.",
         "",
         "| configuration | generations cap | sweep step | line bound (cycles) | frame bound (cycles) | "
         "guaranteed fps at 100 MHz |",
@@ -187,8 +187,9 @@ def markdown(res: dict) -> str:
         ]
         for pair, row in acc.items():
             cells = " | ".join(f"{row[n]['bad2']:.1f}" for n in names)
-            parts.append(f"| {pair} | {row['disp_max']} | {cells} | {row[names[0]]['generations_max']} | "
-                         f"{fmt_fps(row[names[1]]['frame_bound'])} | {fmt_fps(row[names[2]]['frame_bound'])} |")
+            fps = " | ".join(fmt_fps(row[n]["frame_bound"]) for n in names[1:])
+            gens = row[names[0]]["generations_max"]
+            parts.append(f"| {pair} | {row['disp_max']} | {cells} | {gens} | {fps} |")
         means = " | ".join(f"{np.mean([r[n]['bad2'] for r in acc.values()]):.1f}" for n in names)
         parts.append(f"| mean of {len(acc)} | | {means} | | | |")
     return "\n".join(parts) + "\n"

@@ -39,12 +39,12 @@ def cycle_report(rec, golden, cfg: Config, sel: range, clock: float) -> dict:
                 continue
             res, k = golden.line_result(y)
             model = line_cycles(cfg, int(res.generations[k]), j > 0 and cfg.seed_prev_line)
-            if rec.stats[y][0] != model:
-                wrong.append({"line": int(y), "rtl": rec.stats[y][0], "model": model})
+            if rec.stats[y][0] + 1 != model:  # the top samples the count in the done cycle
+                wrong.append({"line": int(y), "rtl": rec.stats[y][0] + 1, "model": model})
         out.update(line_cycle_bound=line_cycle_bound(cfg), frame_cycle_bound=bound,
                    frame_bound_fps=clock / bound if bound else None,
                    cycle_model_mismatches=len(wrong), cycle_model_first=wrong[:5],
-                   within_bound=bool(rec.frame_cycles <= bound and per_line.max() <= line_cycle_bound(cfg)))
+                   within_bound=bool(rec.frame_cycles <= bound and per_line.max() < line_cycle_bound(cfg)))
     return out
 
 

@@ -43,11 +43,12 @@ def test_closed_formula_of_the_docstring():
         cfg = preset("segment", **over)
         ii, d, a, t = cfg.width // cfg.lanes, cfg.fitness_depth, (cfg.n_genes + 1) // 2, 3
         gen_max = a + 1 + (cfg.population - 2) * max(ii, a + 2) + ii + d + 1 + t + 2
-        line = (sweep_levels(cfg) + 1) * ii + 2 * (d + 1) + cfg.width // cfg.lanes + 4 + cfg.generations * gen_max
+        fixed = 1 + (sweep_levels(cfg) + 1) * ii + 2 * (d + 1) + cfg.width // cfg.lanes + 4
+        line = fixed + cfg.generations * gen_max
         assert line_cycle_bound(cfg) == line, over
-        assert frame_cycle_bound(cfg) == 7 + cfg.width + cfg.height * (line + 1), over
+        assert frame_cycle_bound(cfg) == 7 + cfg.width + cfg.height * line, over
     assert generation_cycles(CFG, 5, False) == 322
-    assert line_cycle_bound(CFG) == 2140 + 322 * 14 == 6648
+    assert line_cycle_bound(CFG) == 2141 + 322 * 14 == 6649
     assert frame_cycle_bound(CFG) == 3_192_167
 
 
