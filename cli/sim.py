@@ -13,7 +13,7 @@ from sim.simulate import simulate_pair
 from .common import check_seed, load_inputs, output_folder, parse_lines, parse_mode, progress_bar
 from .errors import UserError
 
-__all__ = ["add_parser", "run", "simulate", "KINDS"]
+__all__ = ["add_parser", "run", "simulate", "over_budget", "KINDS"]
 
 #: The simulators ``--simulator`` takes (native: Verilator's own main, no cocotb).
 KINDS = SIMULATORS + ("native",)
@@ -113,9 +113,17 @@ def run(args) -> int:
         print(f"seeing-eye sim: error: {rep['lines_mismatched']} lines differ from the golden model; "
               f"line {first['line']} {where} (1/{parse_mode(args.mode).spacing} px)", file=sys.stderr)
         return 1
-    if args.budget and not rep["within_bound"]:
-        print(f"seeing-eye sim: error: over budget: the frame took {rep['cycles_total']} cycles (worst line "
-              f"{rep['cycles_worst_line']}), the bound is {rep['frame_cycle_bound']} (line "
-              f"{rep['line_cycle_bound']})", file=sys.stderr)
+    over = over_budget(rep) if args.budget else None
+    if over:
+        print(f"seeing-eye sim: error: {over}", file=sys.stderr)
         return 1
     return 0
+
+
+def over_budget(rep: dict) -> str | None:
+    """Why the simulated frame of report ``rep`` breaks the configured cycle bound, or None."""
+    if rep["within_bound"]:
+        return None
+    return (f"over budget: the frame took {rep['cycles_total']} cycles (worst line "
+            f"{rep['cycles_worst_line']}), the bound is {rep['frame_cycle_bound']} "
+            f"(line {rep['line_cycle_bound']})")

@@ -30,7 +30,8 @@ def cycle_report(rec, golden, cfg: Config, sel: range, clock: float) -> dict:
     per_line = np.array([rec.stats[y][0] for y in done]) if done else np.zeros(1, dtype=np.int64)
     out = {"cycles_worst_line": int(per_line.max()), "cycles_median_line": float(np.median(per_line)),
            "frame_latency_ms": max(rec.frame_cycles - 1, 0) / clock * 1e3,
-           "line_cycle_bound": None, "frame_cycle_bound": None, "cycle_model_mismatches": None}
+           "line_cycle_bound": None, "frame_cycle_bound": None, "frame_bound_fps": None,
+           "cycle_model_mismatches": None, "within_bound": None}
     if has_model(cfg):
         bound = frame_cycle_bound(cfg, list(sel))
         wrong = []

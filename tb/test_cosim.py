@@ -10,10 +10,15 @@ from __future__ import annotations
 
 import json
 
+import cv2
+import numpy as np
 import pytest
 
 from cli.errors import USER_ERRORS as InputError
-from cli.sim import simulate
+from cli.sim import over_budget, simulate
+from golden import preset
+from golden.cycles import frame_cycle_bound, frame_cycles, line_cycle_bound, line_cycles
+from golden.frame import match_frame
 
 # Icarus runs this design at a few hundred cycles per second (a paper line is 47k cycles), so it
 # gets two segment lines here and a paper line in the slow suite
@@ -39,7 +44,42 @@ def test_cosim_subset(sim, mode, lines, tmp_path):
                 "cycles_per_line", "clock_hz", "fps", "wall_s"):
         assert key in saved
     assert (out / "disparity.png").exists() and (out / "compare.png").exists()
+    if mode == "segment":  # every line's cycles as golden/cycles.py models them, within the bound
+        assert rep["cycle_model_mismatches"] == 0, rep["cycle_model_first"]
+        assert rep["within_bound"] and over_budget(rep) is None
     print(f"{mode} on {sim}: {rep['cycles_per_line']} cycles per line, {rep['wall_s']} s simulation")
+
+
+def test_uniform_noise_within_the_bound(tmp_path):
+    """The first lines of a uniform-noise pair through the top level on Verilator: each line's
+    cycles equal the cycle model's, the frame's count equals the frame model's, both within the
+    bounds, and the lines run into the generation cap."""
+    cfg = preset("segment")
+    rng = np.random.default_rng(17)
+    paths = []
+    for name in ("left", "right"):
+        paths.append(str(tmp_path / f"{name}.png"))
+        cv2.imwrite(paths[-1], rng.integers(0, 256, (cfg.height, cfg.width), dtype=np.uint8))
+    out = tmp_path / "out"
+    rep = simulate(left=paths[0], right=paths[1], mode="segment", lines="0:4:1", out=str(out), quiet=True)
+    assert rep["lines_mismatched"] == 0, rep["mismatches"]
+    assert rep["cycle_model_mismatches"] == 0, rep["cycle_model_first"]
+    left, right = (cv2.imread(p, cv2.IMREAD_GRAYSCALE) for p in paths)
+    gens = match_frame(left, right, cfg, 0, np.arange(4)).per_line("generations")
+    model = [line_cycles(cfg, int(g), j > 0) for j, g in enumerate(gens)]
+    assert rep["cycles_total"] == frame_cycles(cfg, model)
+    assert max(model) <= line_cycle_bound(cfg) and rep["cycles_total"] <= frame_cycle_bound(cfg, range(4))
+    assert gens.max() == cfg.generations
+    assert rep["within_bound"] and rep["frame_latency_ms"] > 0
+    print(f"uniform noise: lines of {model} cycles, frame {rep['cycles_total']}")
+
+
+def test_over_budget_message():
+    rep = {"within_bound": False, "cycles_total": 3_200_000, "cycles_worst_line": 7000,
+           "frame_cycle_bound": 3_192_167, "line_cycle_bound": 6649}
+    msg = over_budget(rep)
+    assert msg.startswith("over budget: the frame took 3200000 cycles") and "\n" not in msg
+    assert over_budget({**rep, "within_bound": True}) is None
 
 
 def test_mismatch_is_reported():
