@@ -86,7 +86,9 @@ class LineEngine(wiring.Component):
 
     ``state`` exposes the one-hot control state for tests and debugging.
 
-    Latency: ``cycles`` from ``start`` to ``done``, set by the GA and the line. Measured on the
+    Latency: ``cycles`` from ``start`` to ``done``, set by the GA and the line; for the segment GA
+    :func:`golden.cycles.line_cycles` is the exact count (``tb/test_line_engine.py`` checks every
+    line) and :func:`golden.cycles.line_cycle_bound` its maximum. Measured on the
     motorcycle pair at 640 pixels and 20 lanes (README): the paper's GA about 47,300 cycles for a
     line that runs all 100 generations, 715 cycles for one that stops early after generation 1; the
     segment GA about 5,300 (median, 10 generations). The output takes W/lanes + 4 of these cycles

@@ -62,8 +62,11 @@ class SegmentGA:
     back one beat per segment and every active gene takes the best candidate (the elite wins ties).
     UPDATE then sums the elite's segment costs through a registered tree of four-input adders.
 
-    Latency: measured on the motorcycle pair at 640 pixels, 20 lanes, about 5,300 cycles per line
-    (median, 10 generations; README). The line's result is the elite in ``best``. Throughput: one
+    Latency: :func:`golden.cycles.line_cycles` gives the exact cycles of a line from the generations
+    it ran (checked on every line of the engine test); the cap ``cfg.generations`` bounds it,
+    :func:`golden.cycles.line_cycle_bound` (6,649 cycles in the segment preset, 14 generations).
+    Measured on the motorcycle pair at 640 pixels, 20 lanes, about 5,300 cycles per line (median,
+    10 generations; README). The line's result is the elite in ``best``. Throughput: one
     line at a time; the elite survives ``start`` as the next line's seed. Reset: synchronous; the
     stall counter and the UPDATE counter return to 0 in IDLE, the candidates are set from the elite
     before every generation, the block-match registers by the first sweep level.
