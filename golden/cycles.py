@@ -38,13 +38,15 @@ and a line faster than the cameras waits for its pixels instead (the bound takes
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from .config import Config
 
 __all__ = ["FRAME_LEAD", "CAMERA_GAP", "OUT_EXTRA", "sweep_levels", "sum_tree_stages", "active_genes",
            "generation_cycles", "line_cycles", "line_cycle_bound", "camera_line", "frame_cycles",
-           "frame_cycle_bound", "frame_fps_bound", "has_model"]
+           "frame_cycle_bound", "frame_fps_bound", "has_model", "cap_for_rate"]
 
 #: Cycles of the frame before the first camera pixel's line is matched, besides its ``width``
 #: pixels: reset release to the first pixel, the smoothers' three-cycle latency, the start cycle.
@@ -140,3 +142,13 @@ def frame_cycle_bound(cfg: Config, lines=None) -> int:
 def frame_fps_bound(cfg: Config, clock_hz: float = 100e6) -> float:
     """The guaranteed frame rate at ``clock_hz``: clock / :func:`frame_cycle_bound`."""
     return clock_hz / frame_cycle_bound(cfg)
+
+
+def cap_for_rate(cfg: Config, fps: float = 30.0, clock_hz: float = 100e6) -> int:
+    """The largest generation cap whose frame bound keeps ``fps`` at ``clock_hz`` for ``cfg`` (its own
+    ``generations`` ignored); 0 when even a line without generations is too slow. A wider disparity
+    range makes the sweep longer and the cap smaller."""
+    g = 0
+    while frame_cycle_bound(dataclasses.replace(cfg, generations=g + 1)) * fps <= clock_hz:
+        g += 1
+    return g

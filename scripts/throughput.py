@@ -157,7 +157,11 @@ def markdown(res: dict) -> str:
         "The cap is the largest that keeps 30 fps: 15 generations would give 29.9. 60 fps needs about",
         "half the cycles: the sweep (2,060 cycles at 64 levels) and the generations must both shrink;",
         "a sweep of every other level (`sweep_step=2`, 1,036 cycles) and a cap of 7 give 61.8. Both",
-        "grow with the disparity range: `disp_max` = 127 doubles the sweep.",
+        "grow with the disparity range: `disp_max` = 127 doubles the sweep, and the cap of 14 then",
+        "gives 24.0 fps. `golden.cycles.cap_for_rate(cfg, fps)` is the largest cap that keeps a rate for",
+        "any configuration: 30 fps allows 18 generations at disp_max 24..27, 14 at 63..69, 11 at",
+        "95..100, 10 at 107 and 8 at 127; the per-pair ranges of the development set below therefore",
+        "need their own cap for 30 fps (the table's fps bound column is the cap of 14 at that range).",
         "",
         "| configuration | generations cap | sweep step | line bound (cycles) | frame bound (cycles) | "
         "guaranteed fps at 100 MHz |",

@@ -18,6 +18,7 @@ from accuracy.io import demo_pair
 from golden import preset
 from golden.config import SEGMENT_GENERATION_CAP, Config
 from golden.cycles import (
+    cap_for_rate,
     frame_cycle_bound,
     frame_cycles,
     frame_fps_bound,
@@ -56,6 +57,11 @@ def test_guaranteed_30_fps_at_100_mhz():
     assert frame_fps_bound(CFG, 100e6) >= 30.0
     # the next cap would break it: the cap is the largest that keeps 30 fps
     assert frame_fps_bound(dataclasses.replace(CFG, generations=CFG.generations + 1), 100e6) < 30.0
+    assert cap_for_rate(CFG, 30.0, 100e6) == CFG.generations
+    # a wider disparity range lengthens the sweep: 30 fps then needs a lower cap
+    wide = preset("segment", disp_max=127)
+    capped = dataclasses.replace(wide, generations=cap_for_rate(wide))
+    assert frame_fps_bound(wide) < 30.0 <= frame_fps_bound(capped)
     # the stretch configuration of docs/throughput.md: 60 fps
     assert frame_fps_bound(preset("segment", sweep_step=2, generations=7), 100e6) >= 60.0
 
