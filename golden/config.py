@@ -46,7 +46,8 @@ class Config:
         pixels (paper: m = 20, equation 5), so ``width // spacing`` genes per citizen (32).
 
     Genetic algorithm (section 3.1, figure 3)
-        ``population`` citizens (10), at most ``generations`` generations (100), crossover and
+        ``population`` citizens (10), at most ``generations`` generations (100; the segment preset
+        caps it at 14 for its frame-rate bound, below), crossover and
         mutation probabilities in percent compared with Rnd100 (50/50). Genes are ``gene_bits``
         signed integers (8) holding a disparity in whole pixels.
 
