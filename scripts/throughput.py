@@ -58,12 +58,17 @@ def bounds() -> dict:
     return out
 
 
-def rtl(build: Path) -> dict:
-    """``seeing-eye sim`` on the demo pair, every mode, Verilator."""
+def rtl(build: Path, reuse: bool = False) -> dict:
+    """``seeing-eye sim`` on the demo pair, every mode, Verilator, into ``build/throughput-MODE``
+    (``reuse``: read the report.json a run there left, e.g. ``make sim MODE=... OUT=...``)."""
     out = {}
     for mode in MODES:
-        rep = simulate(mode=mode, out=str(build / f"throughput-{mode}"), quiet=True)
-        out[mode] = {k: rep[k] for k in ("cycles_total", "cycles_per_line", "frame_latency_ms",
+        folder = build / f"throughput-{mode}"
+        if reuse and (folder / "report.json").exists():
+            rep = json.loads((folder / "report.json").read_text())
+        else:
+            rep = simulate(mode=mode, out=str(folder), quiet=True)
+        out[mode] = {k: rep[k] for k in ("simulator", "cycles_total", "cycles_per_line", "frame_latency_ms",
                                          "lines_mismatched", "fps", "generations_per_line")}
         out[mode]["bound"] = rep.get("frame_cycle_bound")
         print(f"rtl {mode}: {rep['cycles_total']:,} cycles, {rep['lines_mismatched']} mismatched")
@@ -220,6 +225,8 @@ def main(argv=None) -> int:
     ap.add_argument("--parts", default="bounds,rtl,accuracy", help="comma-separated: bounds,rtl,accuracy")
     ap.add_argument("--data", default=str(DATA), help="folder of the Middlebury development pairs")
     ap.add_argument("--build", default=str(ROOT / "build"), help="folder for the co-simulations")
+    ap.add_argument("--reuse-sim", action="store_true",
+                    help="take the rtl part from the report.json of earlier runs in BUILD/throughput-MODE")
     args = ap.parse_args(argv)
     out = Path(args.out)
     path = out / "throughput.json"
@@ -228,7 +235,7 @@ def main(argv=None) -> int:
     if "bounds" in parts:
         res["bounds"] = bounds()
     if "rtl" in parts:
-        res["rtl"] = rtl(Path(args.build))
+        res["rtl"] = rtl(Path(args.build), args.reuse_sim)
     if "accuracy" in parts:
         res["accuracy"] = accuracy(Path(args.data))
     out.mkdir(parents=True, exist_ok=True)
