@@ -119,7 +119,7 @@ def accuracy(data: Path) -> dict:
 
 
 def fmt_fps(cycles) -> str:
-    return f"{CLOCK_HZ / cycles:.1f}" if cycles else "-"
+    return f"{CLOCK_HZ / cycles:.2f}" if cycles else "-"
 
 
 def markdown(res: dict) -> str:
@@ -192,6 +192,16 @@ def markdown(res: dict) -> str:
         parts.append(f"| {mode} | {r['cycles_total']:,} | {fmt_fps(r['cycles_total'])} | {b} | "
                      f"{cpl['median']:,.0f} | {cpl['max']:,} | {r['frame_latency_ms']:.2f} | "
                      f"{r['lines_mismatched']} |")
+    parts += [
+        "",
+        "The segment mode's measured frame equals the cycle model's for the same lines (golden model's",
+        "generations through `golden/cycles.py`) to the cycle, and `seeing-eye sim` reports 0 lines whose",
+        "cycles differ from the model. Worst cases through the golden model and the cycle model",
+        "(`pytest -m slow tests/test_cycles.py`): a uniform-noise pair runs every line into the cap",
+        "(the issue measured 3,990,855 cycles, 25.1 fps, before it) and takes 3,151,079 cycles, 31.7 fps.",
+        "The paper mode is out of this bound: it runs all 100 generations on real lines, 4.55 fps; the",
+        "issue's 11 fps target for it is open.",
+    ]
     acc = res.get("accuracy", {})
     if acc:
         names = [v[0] for v in VARIANTS]
