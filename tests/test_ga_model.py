@@ -164,7 +164,13 @@ def test_work_within_budget_and_bytes_bounded(mode, demo_lines):
     cfg = preset(mode)
     ys = np.arange(0, 480, 48)
     res = match_lines(il[ys], ir[ys], cfg, 2, ys)
-    assert np.all(res.evaluations * cfg.width <= cfg.population * cfg.generations * cfg.width)
+    # the paper's budget of 10 citizens x 100 generations a line (the segment mode caps its own
+    # generations lower, issue 17, and spends its sweep on top of them)
+    paper = preset("paper")
+    assert np.all(res.evaluations * cfg.width <= paper.population * paper.generations * cfg.width)
+    if mode == "segment":  # the sweep, the elite, the mutants of every generation run
+        levels = (cfg.disp_max - cfg.disp_min) // cfg.sweep_step + 1
+        assert np.array_equal(res.evaluations, levels + 1 + res.generations * (cfg.population - 1))
     assert np.all(res.bytes_consumed <= max_bytes(cfg))
     assert np.all(res.generations <= cfg.generations)
 
