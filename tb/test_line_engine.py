@@ -4,6 +4,8 @@ The harness around the engine holds the host's random generator in hardware (sim
 and two small memories that record every citizen's cost and the output beats, so Python only loads
 a line, starts it and waits for ``done``; it then reads the records and compares them with the
 golden model. On a mismatch the message names the first generation and citizen whose cost differs.
+Every segment-mode line's ``cycles`` must also equal the cycle model's (golden/cycles.py) and stay
+within its line bound (not with the deliberately starved FIFO, which stalls the engine).
 """
 
 from __future__ import annotations
