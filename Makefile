@@ -16,6 +16,7 @@ OUT       ?=
 LEFT      ?=
 RIGHT     ?=
 WAVES     ?=
+BUDGET    ?=
 JOBS      ?= 2
 SET       ?=
 BOARD     ?= ecp5-85f
@@ -27,7 +28,7 @@ SYNTH_OPTS ?=
 # The configuration options every command takes: MODE=, CONFIG=FILE.toml and SET="key=value key=value".
 CFG_ARGS = $(if $(MODE),--mode $(MODE)) $(if $(CONFIG),--config "$(CONFIG)") $(foreach s,$(SET),--set $(s))
 
-.PHONY: install test test-all lint evaluate demo sim sim-icarus warn-soak bench-warner verilog ise synth pnr config clean
+.PHONY: install test test-all lint evaluate throughput demo sim sim-icarus warn-soak bench-warner verilog ise synth pnr config clean
 
 install: $(STAMP)
 
@@ -52,10 +53,15 @@ demo: $(STAMP)
 evaluate: $(STAMP)
 	$(BIN)/python scripts/evaluate.py --out docs --readme README.md
 
+# docs/throughput.md: the cycle bounds, the demo pair on Verilator per mode, the cap's accuracy cost
+# (tens of minutes; --parts bounds,rtl,accuracy runs a part alone).
+throughput: $(STAMP)
+	$(BIN)/python scripts/throughput.py --out docs
+
 sim: $(STAMP)
 	$(BIN)/seeing-eye sim --simulator $(SIM) $(CFG_ARGS) --seed $(SEED) --clock-mhz $(CLOCK_MHZ) \
 	  $(if $(LEFT),--left "$(LEFT)") $(if $(RIGHT),--right "$(RIGHT)") $(if $(LINES),--lines $(LINES)) \
-	  $(if $(OUT),--out "$(OUT)") $(if $(WAVES),--waves)
+	  $(if $(OUT),--out "$(OUT)") $(if $(WAVES),--waves) $(if $(BUDGET),--budget)
 
 # The full default frame on Icarus: hours (about 10 h paper, 3 h segment on this machine).
 sim-icarus: $(STAMP)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 import sys
 
+from golden.cycles import has_model
 from rtl.limits import check_hardware
 from sim.hdl import SIMULATORS, SimulatorMissing, check_simulator, tool_env
 from sim.simulate import simulate_pair
@@ -24,7 +25,7 @@ from .common import (
 from .configuration import Resolved, resolve
 from .errors import UserError
 
-__all__ = ["add_parser", "run", "simulate", "KINDS"]
+__all__ = ["add_parser", "run", "simulate", "over_budget", "KINDS"]
 
 #: The simulators ``--simulator`` takes (native: Verilator's own main, no cocotb).
 KINDS = SIMULATORS + ("native",)
@@ -48,6 +49,8 @@ def add_parser(sub):
     s.add_argument("--waves", action="store_true", help="write an FST waveform (large for a frame)")
     s.add_argument("--vs-native", action="store_true",
                    help="also run the native Verilator harness and report the speed ratio")
+    s.add_argument("--budget", action="store_true",
+                   help="fail (exit 1) when the frame takes more cycles than the configured bound")
     s.set_defaults(func=run)
 
 
@@ -88,9 +91,13 @@ def simulate(left=None, right=None, gt=None, mode="paper", seed=0, lines=None, o
 
 
 def run(args) -> int:
+    resolved = config_from_args(args)
+    if args.budget and not has_model(resolved.cfg):
+        raise UserError(f"--budget: mode {resolved.cfg.mode} has no cycle bound (golden/cycles.py models "
+                        "the segment GA with its sweep)")
     rep = simulate(args.left, args.right, args.gt, None, args.seed, args.lines, args.out,
                    args.simulator, args.clock_mhz, args.waves, args.vs_native,
-                   config=config_from_args(args), resize=parse_size(args.resize), calib=args.calib)
+                   config=resolved, resize=parse_size(args.resize), calib=args.calib)
     cpl = rep["cycles_per_line"]
     fps = rep["fps"] if rep["fps"] is not None else rep["fps_estimate"]
     kind = "measured" if rep["fps"] is not None else "estimated from the selected lines"
@@ -98,12 +105,17 @@ def run(args) -> int:
         f"seeing-eye sim: {rep['simulator']}, mode {rep['mode']}, {rep['width']}x{rep['height']}, "
         f"{rep['lines_checked']} lines checked against the golden model",
         f"  lines mismatched : {rep['lines_mismatched']}",
-        f"  cycles per line  : min {cpl['min']}  median {cpl['median']:.0f}  max {cpl['max']}",
-        f"  cycles in total  : {rep['cycles_total']}",
+        f"  cycles per line  : min {cpl['min']}  median {cpl['median']:.0f}  worst {cpl['max']}",
+        f"  cycles in total  : {rep['cycles_total']}  (frame latency {rep['frame_latency_ms']:.2f} ms, "
+        f"first pixel in to last disparity out)",
         f"  frame rate       : {fps:.2f} fps at {rep['clock_hz'] / 1e6:g} MHz ({kind})",
         f"  wall time        : {rep['wall_s']} s simulation + {rep['build_s']} s build "
         f"(golden model {rep['golden_s']} s)",
     ]
+    if rep["frame_cycle_bound"] is not None:
+        lines.append(f"  cycle bound      : line {rep['line_cycle_bound']}, frame {rep['frame_cycle_bound']} "
+                     f"({rep['frame_bound_fps']:.2f} fps); {rep['cycle_model_mismatches']} lines differ "
+                     f"from the cycle model")
     if "speed_ratio_vs_native" in rep:
         lines.append(f"  vs native        : {rep['speed_ratio_vs_native']}x the native Verilator run "
                      f"({rep['native_wall_s']} s)")
@@ -121,4 +133,17 @@ def run(args) -> int:
         print(f"seeing-eye sim: error: {rep['lines_mismatched']} lines differ from the golden model; "
               f"line {first['line']} {where} (1/{rep['config']['spacing']} px)", file=sys.stderr)
         return 1
+    over = over_budget(rep) if args.budget else None
+    if over:
+        print(f"seeing-eye sim: error: {over}", file=sys.stderr)
+        return 1
     return 0
+
+
+def over_budget(rep: dict) -> str | None:
+    """Why the simulated frame of report ``rep`` breaks the configured cycle bound, or None."""
+    if rep["within_bound"]:
+        return None
+    return (f"over budget: the frame took {rep['cycles_total']} cycles (worst line "
+            f"{rep['cycles_worst_line']}), the bound is {rep['frame_cycle_bound']} "
+            f"(line {rep['line_cycle_bound']})")
