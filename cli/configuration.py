@@ -23,6 +23,7 @@ import tomllib
 from dataclasses import dataclass
 
 from golden.config import MODES, Config, ConfigError, preset
+from golden.cycles import frame_cycle_bound, frame_fps_bound, has_model, line_cycle_bound
 
 __all__ = ["Resolved", "resolve", "to_toml", "implied", "field_names", "work_width"]
 
@@ -164,10 +165,15 @@ def resolve(mode: str | None = None, config_file: str | None = None, sets=()) ->
 
 
 def implied(cfg: Config) -> dict:
-    """What a configuration implies for the hardware, from its fields alone: memory bits of each
-    block and the multipliers of the fitness module's squares."""
+    """What a configuration implies for the hardware, from its fields alone: the cycle bounds of a line
+    and a frame (:mod:`golden.cycles`, where the GA has a model), memory bits of each block and the
+    multipliers of the fitness module's squares."""
     levels_bits = (cfg.disp_levels - 1).bit_length()
-    return {
+    cycles = {}
+    if has_model(cfg):
+        cycles = {"line_cycle_bound": line_cycle_bound(cfg), "frame_cycle_bound": frame_cycle_bound(cfg),
+                  "fps_bound_at_100_mhz": round(frame_fps_bound(cfg), 2)}
+    return {**cycles,
         "genes_per_citizen": cfg.n_genes,
         "fitness_cycles_per_citizen": cfg.width // cfg.lanes,
         "line_memory_bits": 2 * 2 * cfg.width * cfg.pixel_bits,  # two cameras, double-buffered
@@ -181,7 +187,7 @@ def implied(cfg: Config) -> dict:
 def _toml_value(v) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
-    if isinstance(v, int):
+    if isinstance(v, (int, float)):
         return str(v)
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
