@@ -16,6 +16,7 @@ OUT       ?=
 LEFT      ?=
 RIGHT     ?=
 WAVES     ?=
+EVAL_JOBS ?=
 JOBS      ?= 2
 
 # The configuration options every command takes: MODE=, CONFIG=FILE.toml and SET="key=value key=value".
@@ -43,8 +44,10 @@ lint: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/seeing-eye match --demo --mode segment --out build/demo
 
+# Every development pair (motorcycle + ../shared/data/middlebury), one process per core unless
+# EVAL_JOBS=N; rewrites docs/evaluation.md/.json, docs/images/eval_*.png and the README's table.
 evaluate: $(STAMP)
-	$(BIN)/python scripts/evaluate.py --out docs --readme README.md
+	$(BIN)/python scripts/evaluate.py --out docs --readme README.md $(if $(EVAL_JOBS),--jobs $(EVAL_JOBS))
 
 sim: $(STAMP)
 	$(BIN)/seeing-eye sim --simulator $(SIM) $(CFG_ARGS) --seed $(SEED) --clock-mhz $(CLOCK_MHZ) \

@@ -17,10 +17,12 @@ that range.
 
 Counting: every pixel with known ground truth; a pixel without an estimate is bad. SGBM and StereoBM
 are reported twice, with their holes counted as bad and with the holes filled from the background
-side along each line (:func:`accuracy.anchors.fill_holes`). The segment mode, the anchors and the DP
-run on every line, the paper mode on every 4th line (``PAPER_LINE_STEP``; its fixed budget of 100
-generations makes it the slowest), each mode at 3 frame seeds. The ablations of the segment GA and
-the study of matching terms run on the motorcycle pair only (they multiply the run time).
+side along each line (:func:`accuracy.anchors.fill_holes`). The segment mode and the anchors run on
+every line; the paper mode (its fixed budget of 100 generations makes it the slowest) and the exact
+optimum by DP (its work grows with the square of the range) on every 4th line (``PAPER_LINE_STEP``),
+so the segment GA's distance to the optimum is measured on those lines. Both modes at 3 frame
+seeds. The ablations of the segment GA and the study of matching terms run on the motorcycle pair
+only (they multiply the run time).
 
 Independent pairs run in parallel (``jobs`` processes); a line is printed as each pair finishes.
 """
@@ -65,7 +67,7 @@ MIDDLEBURY_PAIRS = ("art", "books", "dolls", "laundry", "moebius", "teddy", "tsu
 PAIR_FILES = ("left.png", "right.png", "gt_left.npy", "meta.json")
 #: The range rule: disp_max = ceil(this quantile of the known true disparities), capped by the genes.
 RANGE_QUANTILE = 0.995
-#: The paper mode is evaluated on every this-many-th line (of the lines evaluated).
+#: The paper mode and the DP optimum are evaluated on every this-many-th line (of the lines evaluated).
 PAPER_LINE_STEP = 4
 #: The largest side of a panel of the per-pair picture, and the size every picture stays below.
 PANEL_SIDE = 360
@@ -221,8 +223,9 @@ def run_mode(left, right, truth, cfg: Config, seed: int, rows, dp_costs, image_w
     t0 = time.perf_counter()
     res = match_frame(left, right, cfg, seed, rows)
     secs = time.perf_counter() - t0
-    cost = res.per_line("cost")
-    opt = dp_costs[np.sort(rows)]
+    lines = np.sort(rows)
+    both = dp_costs[lines] >= 0  # the lines the DP solved
+    cost, opt = res.per_line("cost")[both], dp_costs[lines][both]
     gap = cost / np.maximum(opt, 1) - 1
     disp = res.disparity[:, :image_width]
     out = rounded(metrics(disp[rows], truth[rows, :image_width]))
@@ -276,9 +279,10 @@ def matching_terms(left, right, truth, cfg: Config, step: int = 4) -> list[dict]
     return out
 
 
-def ablations(left, right, truth, seg: Config, dp_costs, seed: int, rows, image_width: int) -> list[dict]:
-    """The segment GA with one thing changed at a time (:data:`ABLATIONS`), each against the exact
-    optimum of its own cost."""
+def ablations(left, right, truth, seg: Config, dp_costs, seed: int, rows, dp_rows,
+              image_width: int) -> list[dict]:
+    """The segment GA with one thing changed at a time (:data:`ABLATIONS`) on the lines ``rows``, each
+    against the exact optimum of its own cost on the lines ``dp_rows``."""
     il, ir = matcher_lines(left, right, seg)
     dp_by_cost = {(seg.match, seg.w1, seg.w2, seg.w3): dp_costs}
     out = []
@@ -286,7 +290,7 @@ def ablations(left, right, truth, seg: Config, dp_costs, seed: int, rows, image_
         c = dataclasses.replace(seg, mode="custom", **over) if over else seg
         key = (c.match, c.w1, c.w2, c.w3)
         if key not in dp_by_cost:
-            dp_by_cost[key] = dp_lines(il, ir, c, rows)[1]
+            dp_by_cost[key] = dp_lines(il, ir, c, dp_rows)[1]
         r, _ = run_mode(left, right, truth, c, seed, rows, dp_by_cost[key], image_width)
         out.append({"variant": name, "what": what, **r})
     return out
@@ -349,10 +353,11 @@ def evaluate_pair(pair: Pair, out_dir: str | None = None, seeds=(0, 1, 2), line_
 
     il, ir = matcher_lines(lp, rp, cfg)
     t0 = time.perf_counter()
-    dp_disp, dp_costs = dp_lines(il, ir, cfg, rows)
+    dp_disp, dp_costs = dp_lines(il, ir, cfg, paper_rows)
     maps["dp"] = dp_disp[:, :w]
-    methods["dp"] = {**rounded(metrics(maps["dp"][rows], truth[rows])),
-                     "time_s": round(time.perf_counter() - t0, 2)}
+    methods["dp"] = {**rounded(metrics(maps["dp"][paper_rows], truth[paper_rows])),
+                     "time_s": round(time.perf_counter() - t0, 2),
+                     "lines": every(rep["lines"]["paper_every"])}
     fit = spline_fit(tp, cfg)[:, :w]
     maps["spline_fit"] = fit
     methods["spline_fit"] = rounded(metrics(fit[rows], truth[rows]))
@@ -364,18 +369,19 @@ def evaluate_pair(pair: Pair, out_dir: str | None = None, seeds=(0, 1, 2), line_
             runs.append(r)
             if s == seeds[0]:
                 maps[mode] = d
-        every = rep["lines"]["every" if mode == "segment" else "paper_every"]
-        methods[mode] = seeds_summary(runs, "every line" if every == 1 else f"every {every}th line")
+        n_every = rep["lines"]["every" if mode == "segment" else "paper_every"]
+        methods[mode] = seeds_summary(runs, every(n_every))
 
     if with_studies:
-        rep["ablations"] = ablations(lp, rp, tp, cfg, dp_costs, seeds[0], rows, w)
+        rep["ablations"] = ablations(lp, rp, tp, cfg, dp_costs, seeds[0], rows, paper_rows, w)
         rep["matching_terms"] = matching_terms(lp, rp, tp, cfgs["paper"], step=4 * line_step)
 
     if out_dir is not None:
         images = Path(out_dir) / "images"
         images.mkdir(parents=True, exist_ok=True)
         vmax = cfg.disp_max
-        show = {k: _panel_rows(maps[k], sel) for k, sel in (("segment", rows), ("paper", paper_rows))}
+        show = {k: _panel_rows(maps[k], sel) for k, sel in (("segment", rows), ("paper", paper_rows),
+                                                             ("dp", paper_rows))}
         panels = [grey_panel(left), colorize(truth, vmax), colorize(maps["StereoBM"], vmax),
                   colorize(maps["StereoSGBM"], vmax), colorize(show["segment"], vmax),
                   colorize(show["paper"], vmax)]
@@ -394,8 +400,8 @@ def evaluate_pair(pair: Pair, out_dir: str | None = None, seeds=(0, 1, 2), line_
                                ("paper", "golden paper"), ("segment", "golden segment"),
                                ("dp", "DP optimum"), ("spline_fit", "spline fit to truth")):
                 panels.append(colorize(show.get(key, maps[key]), vmax))
-                titles.append(title + (f" (1/{paper_every} lines)" if key == "paper" and paper_every > 1
-                                       else ""))
+                sparse = key in ("paper", "dp") and paper_every > 1
+                titles.append(title + (f" (1/{paper_every} lines)" if sparse else ""))
             write_png(str(images / "compare.png"), strip(panels, titles, columns=4), scale=0.6)
     rep["time_s"] = round(time.perf_counter() - t_start, 1)
     return rep
@@ -477,6 +483,14 @@ def table(rows, cols, heads) -> str:
     return "\n".join(lines)
 
 
+def every(n: int) -> str:
+    """'every line', 'every 4th line', 'every 32nd line'."""
+    if n == 1:
+        return "every line"
+    suffix = "th" if 10 <= n % 100 < 20 else {1: "st", 2: "nd", 3: "rd"}.get(n % 10, "th")
+    return f"every {n}{suffix} line"
+
+
 def _pair_label(r: dict) -> str:
     return f"{r['name']} ({r['size'][0]}x{r['size'][1]}, 0..{r['range'][1]})"
 
@@ -507,8 +521,9 @@ def readme_table(rep: dict) -> str:
     paper_every = first["lines"]["paper_every"]
     wins, n = rep["segment_at_or_below_sgbm"]
     note = (f"Bad-2 % (lower is better), mean of {len(rep['seeds'])} seeds for the GA modes. The paper's GA "
-            f"is evaluated on every {paper_every}th line, everything else on every line. The segment GA is "
-            f"at or below SGBM (holes bad) on {wins} of {n} pairs.")
+            f"and the DP optimum are evaluated on {every(paper_every)}, everything else on "
+            f"{every(first['lines']['every'])}. "
+            f"The segment GA is at or below SGBM (holes bad) on {wins} of {n} pairs.")
     return bad2_table(rep, README_NAMES) + "\n\n" + note
 
 
@@ -527,8 +542,7 @@ def _pair_section(r: dict) -> list[str]:
     rows = []
     for key, name in METHODS:
         x = m[key]
-        rows.append({**x, "method": name, "lines": x.get("lines", "every line" if r["lines"]["every"] == 1
-                                                           else f"every {r['lines']['every']}th line"),
+        rows.append({**x, "method": name, "lines": x.get("lines", every(r["lines"]["every"])),
                      "work": f"{x['work_pct']:.0f} %" if "work_pct" in x else "-",
                      "time_s": x.get("time_s", "-")})
     cols = ["method", "lines", "bad1", "bad2", "bad2_spread", "bad4", "mae", "density", "work", "time_s"]
@@ -565,10 +579,11 @@ def render(rep: dict) -> str:
              f"* **Counting**: {rep['counting']}. StereoBM and SGBM are reported with their holes counted "
              "as bad and with the holes filled from the background side along each line (each hole takes "
              "the smaller of the disparities of its nearest estimated neighbours to the left and right).",
-             f"* **Lines**: the segment GA, the anchors, the DP and the spline fit on every "
-             f"{'' if first['lines']['every'] == 1 else str(first['lines']['every']) + 'th '}line; the "
-             f"paper's GA on every {first['lines']['paper_every']}th line (its fixed 100 generations make "
-             f"it the slowest at native sizes). GA modes: the mean of seeds "
+             f"* **Lines**: the segment GA, the anchors and the spline fit on "
+             f"{every(first['lines']['every'])}; the paper's GA (its fixed 100 generations make it the "
+             f"slowest) and the DP optimum (its work grows with the square of the range) on "
+             f"{every(first['lines']['paper_every'])}, where the segment GA's distance to the optimum is "
+             f"measured too. GA modes: the mean of seeds "
              f"{', '.join(map(str, rep['seeds']))}.",
              "* **Work**: the fitness evaluations per line against the paper's budget (10 citizens x 100 "
              "generations). Times are the golden model's (numpy) on this machine, one process per pair.",

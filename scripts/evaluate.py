@@ -5,8 +5,8 @@ Runs :mod:`accuracy.evaluate` on the motorcycle pair and the eight Middlebury pa
 ``../shared/data/middlebury`` (in parallel, one process per core unless ``--jobs``), and writes
 ``docs/evaluation.md``, ``docs/evaluation.json``, ``docs/images/eval_<pair>.png``,
 ``docs/images/compare.png`` and the README's accuracy table (between its ``evaluate:begin`` /
-``evaluate:end`` marks). ``--readme-only`` rewrites the README table from an existing
-``evaluation.json``. The rules (range, counting, lines) are in :mod:`accuracy.evaluate`.
+``evaluate:end`` marks). ``--render-only`` rewrites the Markdown and the README table from an
+existing ``evaluation.json``. The rules (range, counting, lines) are in :mod:`accuracy.evaluate`.
 """
 
 from __future__ import annotations
@@ -25,7 +25,6 @@ from accuracy.evaluate import (
     evaluate_pairs,
     main_error,
     summarize,
-    update_readme,
     write_report,
 )
 
@@ -34,8 +33,9 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", default="docs", help="folder of evaluation.md/.json and images/ (default docs)")
     ap.add_argument("--readme", help="rewrite the accuracy table of this README")
-    ap.add_argument("--readme-only", action="store_true",
-                    help="rewrite the README table from OUT/evaluation.json without re-running")
+    ap.add_argument("--render-only", action="store_true",
+                    help="rewrite OUT/evaluation.md (and the README table) from OUT/evaluation.json "
+                         "without re-running")
     ap.add_argument("--data", default=str(DATA_DIR),
                     help="folder of the Middlebury pairs (default ../shared/data/middlebury beside the "
                          "repository)")
@@ -45,10 +45,11 @@ def main(argv=None) -> None:
     ap.add_argument("--jobs", type=int, default=os.cpu_count(),
                     help="pairs evaluated at once, one process each (default: the machine's cores)")
     args = ap.parse_args(argv)
-    if args.readme_only:
-        if not args.readme:
-            main_error("--readme-only needs --readme FILE")
-        update_readme(Path(args.readme), json.loads((Path(args.out) / "evaluation.json").read_text()))
+    if args.render_only:
+        src = Path(args.out) / "evaluation.json"
+        if not src.is_file():
+            main_error(f"--render-only: {src} does not exist (run make evaluate first)")
+        write_report(args.out, json.loads(src.read_text()), args.readme)
         return
     try:
         seeds = [int(s) for s in args.seeds.split(",")]
