@@ -17,8 +17,8 @@ LEFT      ?=
 RIGHT     ?=
 WAVES     ?=
 BUDGET    ?=
+EVAL_JOBS ?=
 JOBS      ?= 2
-SET       ?=
 BOARD     ?= ecp5-85f
 PNR_SEED  ?= 1
 PINS      ?=
@@ -50,8 +50,10 @@ lint: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/seeing-eye match --demo --mode segment --out build/demo
 
+# Every development pair (motorcycle + ../shared/data/middlebury), one process per core unless
+# EVAL_JOBS=N; rewrites docs/evaluation.md/.json, docs/images/eval_*.png and the README's table.
 evaluate: $(STAMP)
-	$(BIN)/python scripts/evaluate.py --out docs --readme README.md
+	$(BIN)/python scripts/evaluate.py --out docs --readme README.md $(if $(EVAL_JOBS),--jobs $(EVAL_JOBS))
 
 # docs/throughput.md: the cycle bounds, the demo pair on Verilator per mode, the cap's accuracy cost
 # (tens of minutes; --parts bounds,rtl,accuracy runs a part alone).

@@ -22,6 +22,7 @@ disparities multiplied by the horizontal scale; the report and the summary say s
 
 from __future__ import annotations
 
+import math
 import os
 
 import cv2
@@ -30,8 +31,8 @@ from skimage import data
 
 from golden.config import Config
 
-__all__ = ["InputError", "load_image", "load_truth", "check_pair", "resize_pair", "pad_pair", "fit_pair",
-           "demo_pair"]
+__all__ = ["InputError", "load_image", "load_truth", "check_pair", "resize_pair", "pad_pair", "work_width",
+           "fit_pair", "demo_pair"]
 
 cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
 
@@ -141,6 +142,12 @@ def resize_pair(left: np.ndarray, right: np.ndarray, truth: np.ndarray | None, s
     if truth is not None:
         truth = cv2.resize(truth, size, interpolation=cv2.INTER_NEAREST) * np.float32(scale)
     return left, right, truth, f"resized from {w}x{h} to {width}x{height}; disparities scaled by {scale:.4f}"
+
+
+def work_width(cfg: Config, image_width: int) -> int:
+    """The smallest width >= ``image_width`` that is a multiple of the spacing and of the lanes."""
+    step = math.lcm(cfg.spacing, cfg.lanes)
+    return max(2 * cfg.spacing, -(-image_width // step) * step)
 
 
 def pad_pair(left: np.ndarray, right: np.ndarray, truth: np.ndarray | None, width: int):

@@ -18,10 +18,10 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
-import math
 import tomllib
 from dataclasses import dataclass
 
+from accuracy.io import work_width
 from golden.config import MODES, Config, ConfigError, preset
 from golden.cycles import frame_cycle_bound, frame_fps_bound, has_model, line_cycle_bound
 
@@ -52,12 +52,6 @@ class Resolved:
         if "height" not in self.explicit:
             changes["height"] = image_height
         return dataclasses.replace(self.cfg, **changes) if changes else self.cfg
-
-
-def work_width(cfg: Config, image_width: int) -> int:
-    """The smallest width >= ``image_width`` that is a multiple of the spacing and of the lanes."""
-    step = math.lcm(cfg.spacing, cfg.lanes)
-    return max(2 * cfg.spacing, -(-image_width // step) * step)
 
 
 def _unknown(key: str) -> ConfigError:
