@@ -43,12 +43,12 @@ evaluate: $(STAMP)
 
 sim: $(STAMP)
 	$(BIN)/seeing-eye sim --simulator $(SIM) --mode $(MODE) --seed $(SEED) --clock-mhz $(CLOCK_MHZ) \
-	  $(if $(LEFT),--left $(LEFT)) $(if $(RIGHT),--right $(RIGHT)) $(if $(LINES),--lines $(LINES)) \
-	  $(if $(OUT),--out $(OUT)) $(if $(WAVES),--waves)
+	  $(if $(LEFT),--left "$(LEFT)") $(if $(RIGHT),--right "$(RIGHT)") $(if $(LINES),--lines "$(LINES)") \
+	  $(if $(OUT),--out "$(OUT)") $(if $(WAVES),--waves)
 
 # The full default frame on Icarus: hours (about 10 h paper, 3 h segment on this machine).
 sim-icarus: $(STAMP)
-	$(MAKE) sim SIM=icarus OUT=$(or $(OUT),build/sim-icarus)
+	$(MAKE) sim SIM=icarus OUT="$(or $(OUT),build/sim-icarus)"
 
 # False-warning soak: the clear corridor at 8 unseen seeds, 4 minutes of walking (about 40 min).
 warn-soak: $(STAMP)

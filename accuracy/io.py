@@ -9,8 +9,9 @@ OpenCV's BT.601 weights), 8-bit or 16-bit (16-bit is reduced to its top 8 bits).
 Ground truth (a disparity map on the left image's grid, in pixels):
 ``.npy`` (one 2-D array), ``.npz`` (the array named ``disparity``, or the only array), ``.pfm``
 (Middlebury 2014), or an image: a 16-bit PNG holds disparity x 256 (the KITTI convention), an 8-bit
-image the disparity itself, a float TIFF or EXR the disparity. Unknown pixels are ``inf``, NaN or 0
-(so a true disparity of exactly 0 cannot be given in a ground truth file).
+image the disparity itself, a float TIFF or EXR the disparity. Unknown pixels are ``inf``, NaN, 0 or
+negative (so a true disparity of exactly 0 cannot be given in a ground truth file; a negative one,
+impossible for a rectified pair seen by the left camera, is a marker such as KITTI's -1).
 
 Sizes: a pair of another size is resized to the configured width x height (``cv2.INTER_AREA`` when
 shrinking, ``cv2.INTER_LINEAR`` when growing) and its ground truth by nearest neighbour, with the
@@ -20,6 +21,7 @@ disparities multiplied by the horizontal scale; the report says so.
 from __future__ import annotations
 
 import os
+import zipfile
 
 import cv2
 import numpy as np
@@ -73,7 +75,7 @@ def load_image(path: str, what: str = "image") -> np.ndarray:
 
 def _unknown_to_nan(d: np.ndarray) -> np.ndarray:
     d = d.astype(np.float32)
-    d[~np.isfinite(d) | (d == 0)] = np.nan
+    d[~np.isfinite(d) | (d <= 0)] = np.nan
     return d
 
 
@@ -104,7 +106,7 @@ def load_truth(path: str) -> np.ndarray:
                 d = d.astype(np.float32) / 256.0
     except InputError:
         raise
-    except (ValueError, OSError, EOFError) as exc:
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile, KeyError) as exc:
         raise InputError(f"ground truth {path}: cannot read ({exc})") from None
     d = np.asarray(d)
     if d.ndim != 2 or d.dtype.kind not in "fiu":

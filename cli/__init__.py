@@ -3,16 +3,26 @@
 Each subcommand module provides ``add_parser(subparsers)`` (declaring its arguments, with
 ``set_defaults(func=run)``) and ``run(args) -> int``; the work is in the libraries (:mod:`accuracy`,
 :mod:`warner`, :mod:`sim`). A user mistake (:data:`cli.errors.USER_ERRORS`) ends in a one-line
-``seeing-eye <command>: error: ...`` on stderr and exit status 2, never a traceback.
+``seeing-eye <command>: error: ...`` on stderr and exit status 2, never a traceback. Interrupts,
+SIGTERM and a closed pipe end it quietly too (:mod:`cli.signals`).
 """
 
 from __future__ import annotations
 
-import argparse
-import sys
+# first, before any other import: Ctrl-C during the (heavy) imports below ends quietly
+from .signals import BROKEN_PIPE, INTERRUPTED, end_startup, guard_startup, silence_stdout, terminate_as_exit
 
-from . import design, match, sim, warn
-from .errors import USER_ERRORS
+_previous_sigint = guard_startup()
+
+import argparse  # noqa: E402
+import sys  # noqa: E402
+from importlib import metadata  # noqa: E402
+
+from . import design, match, sim, warn  # noqa: E402
+from .common import tidy_path  # noqa: E402
+from .errors import USER_ERRORS  # noqa: E402
+
+end_startup(_previous_sigint)
 
 __all__ = ["COMMANDS", "build_parser", "main"]
 
@@ -29,22 +39,41 @@ class Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     p = Parser(prog="seeing-eye", description="Spline-GA stereo vision engine for Seeing Eye Glasses.")
+    p.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
     for module in COMMANDS:
         module.add_parser(sub)
     return p
 
 
-def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
+def _version() -> str:
     try:
-        return args.func(args)
-    except USER_ERRORS as exc:
-        print(f"seeing-eye {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+        return metadata.version("seeing-eye")
+    except metadata.PackageNotFoundError:  # run from a source tree that was never installed
+        return "unknown"
+
+
+def main(argv=None) -> int:
+    command = "seeing-eye"
+    try:
+        with terminate_as_exit():
+            args = build_parser().parse_args(argv)
+            command = f"seeing-eye {args.command}"
+            if isinstance(getattr(args, "out", None), str) and args.out:
+                args.out = tidy_path(args.out)  # one slash in the summary's paths
+            try:
+                status = args.func(args)
+            except USER_ERRORS as exc:
+                print(f"{command}: error: {exc}", file=sys.stderr)
+                status = 2
+            sys.stdout.flush()  # a closed pipe shows here, not at the interpreter's exit
+            return status
     except KeyboardInterrupt:
-        print(f"seeing-eye {args.command}: interrupted", file=sys.stderr)
-        return 130
+        print(f"{command}: interrupted", file=sys.stderr)
+        return INTERRUPTED
+    except BrokenPipeError:
+        silence_stdout()
+        return BROKEN_PIPE
 
 
 if __name__ == "__main__":

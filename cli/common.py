@@ -4,6 +4,7 @@ output folder, the progress bar, and the parser of the design commands."""
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import sys
 import tempfile
@@ -16,14 +17,16 @@ from golden.config import Config, preset
 
 from .errors import UserError
 
-__all__ = ["parse_lines", "parse_mode", "check_seed", "output_folder", "load_inputs", "ProgressBar",
-           "progress_bar", "stderr_progress", "add_design_command"]
+__all__ = ["parse_lines", "parse_mode", "check_seed", "output_folder", "tidy_path", "load_inputs",
+           "ProgressBar", "progress_bar", "stderr_progress", "add_design_command"]
 
 
 def parse_lines(text: str | None, height: int) -> range:
     """``START:STOP:STEP`` (Python slice rules, each part optional) -> the selected line indices."""
     if text is None:
         return range(height)
+    if not text.strip():
+        raise UserError(f"--lines {text!r}: empty (give START:STOP:STEP, or no --lines for every line)")
     parts = text.split(":")
     if len(parts) > 3:
         raise UserError(f"--lines {text!r}: expected START:STOP:STEP")
@@ -61,7 +64,11 @@ def check_seed(seed) -> int:
 def output_folder(path: str):
     """Yield a staging folder; on success move its files into ``path``, on failure leave nothing.
 
-    The folder is created (with its parents) if needed; if it cannot be written, UserError.
+    The folder is created (with its parents) if needed; if it cannot be written, UserError. On
+    success the staged tree is merged into ``path``: a file the command wrote replaces the file of
+    that name, and files already in ``path`` (or in its sub-folders, e.g. ``OUT/frames/``) that the
+    command did not write are kept. On failure, interruption or SIGTERM (see :mod:`cli.signals`)
+    the staging folder and any folder this call created are removed.
     """
     created = []
     probe = os.path.abspath(path)
@@ -83,15 +90,34 @@ def output_folder(path: str):
         ok = True
     finally:
         if ok:
-            for name in sorted(os.listdir(stage)):
-                target = os.path.join(path, name)
-                if os.path.isdir(target) and not os.path.islink(target):
-                    shutil.rmtree(target)  # an output folder of a previous run: replaced whole
-                os.replace(os.path.join(stage, name), target)
+            _merge(stage, path)
         shutil.rmtree(stage, ignore_errors=True)
         if not ok:
             for c in created:
                 shutil.rmtree(c, ignore_errors=True)
+
+
+def _merge(src: str, dst: str) -> None:
+    """Move the tree ``src`` into the folder ``dst``: files replace files of the same name, folders
+    merge into existing folders; nothing else in ``dst`` is touched."""
+    for name in sorted(os.listdir(src)):
+        s, d = os.path.join(src, name), os.path.join(dst, name)
+        if os.path.isdir(s) and not os.path.islink(s):
+            if os.path.isdir(d) and not os.path.islink(d):
+                _merge(s, d)
+                continue
+            if os.path.lexists(d):
+                os.remove(d)  # a file where the command writes a folder
+        elif os.path.isdir(d) and not os.path.islink(d):
+            shutil.rmtree(d)  # a folder where the command writes a file
+        os.replace(s, d)
+
+
+def tidy_path(path: str) -> str:
+    """``path`` without doubled or trailing slashes (``out//x/`` -> ``out/x``), so summary lines that
+    append ``/name`` show one slash. ``..`` and symbolic links are left alone (unlike ``normpath``)."""
+    tidy = re.sub(r"/{2,}", "/", path)
+    return tidy.rstrip("/") or tidy[:1]
 
 
 def load_inputs(left: str | None, right: str | None, gt: str | None, cfg: Config):

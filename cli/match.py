@@ -9,6 +9,7 @@ from golden.config import MODES
 
 from .common import check_seed, load_inputs, output_folder, parse_lines, parse_mode, progress_bar
 from .errors import UserError
+from .validate import check_truth_lines
 
 __all__ = ["add_parser", "run", "run_match"]
 
@@ -37,6 +38,7 @@ def run_match(left=None, right=None, gt=None, mode="paper", seed=0, lines=None, 
     seed = check_seed(seed)
     sel = parse_lines(lines, cfg.height)
     l_img, r_img, truth, info = load_inputs(left, right, gt, cfg)
+    check_truth_lines(truth, sel, f"ground truth {gt}" if gt else "the demo ground truth")
     with output_folder(out) as stage:
         return match_pair(l_img, r_img, truth, cfg, seed, sel, stage, lines or f"0:{cfg.height}:1", info,
                           compare=compare,

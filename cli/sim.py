@@ -3,16 +3,18 @@
 
 from __future__ import annotations
 
-import os
+import shutil
 import sys
+from contextlib import contextmanager
 
-from sim.hdl import SIMULATORS, SimulatorMissing, check_simulator, tool_env
+from sim.hdl import SIMULATORS, SimulatorMissing, check_simulator, run_folder, tool_env
 from sim.simulate import simulate_pair
 
 from .common import check_seed, load_inputs, output_folder, parse_lines, parse_mode, progress_bar
 from .errors import UserError
+from .validate import check_truth_lines
 
-__all__ = ["add_parser", "run", "simulate", "KINDS"]
+__all__ = ["add_parser", "run", "simulate", "sim_work_folder", "KINDS"]
 
 #: The simulators ``--simulator`` takes (native: Verilator's own main, no cocotb).
 KINDS = SIMULATORS + ("native",)
@@ -51,7 +53,8 @@ def check_simulator_option(name: str) -> None:
 def simulate(left=None, right=None, gt=None, mode="paper", seed=0, lines=None, out="build/sim",
              simulator="verilator", clock_mhz=100.0, waves=False, vs_native=False, quiet=False) -> dict:
     """Check the input, then co-simulate into the output folder ``out`` (untouched when anything is
-    refused); the model is built next to it, in ``.OUT-SIMULATOR``."""
+    refused); the model comes from the cache under ``build/models``, the run happens in a work folder
+of its own (:func:`sim_work_folder`)."""
     check_simulator_option(simulator)
     cfg = parse_mode(mode)
     seed = check_seed(seed)
@@ -59,15 +62,27 @@ def simulate(left=None, right=None, gt=None, mode="paper", seed=0, lines=None, o
         raise UserError(f"--clock-mhz {clock_mhz}: must be positive")
     sel = parse_lines(lines, cfg.height)
     l_img, r_img, truth, info = load_inputs(left, right, gt, cfg)
-    work = os.path.join(os.path.dirname(os.path.abspath(out)), f".{os.path.basename(out)}-{simulator}")
+    check_truth_lines(truth, sel, f"ground truth {gt}" if gt else "the demo ground truth")
 
     def progress(what, name):
         return None if quiet else progress_bar(len(sel), f"{what} {name}")
 
-    with output_folder(out) as stage:
+    with output_folder(out) as stage, sim_work_folder(simulator, keep=waves) as work:
         return simulate_pair(l_img, r_img, truth, info, cfg, sel, seed, stage, work,
                              lines or f"0:{cfg.height}:1", simulator, clock_mhz, waves, vs_native,
                              progress=progress)
+
+
+@contextmanager
+def sim_work_folder(simulator: str, keep: bool = False):
+    """The run's work folder: new and uniquely named under ``build/runs`` (:func:`sim.hdl.run_folder`,
+    never beside OUT, no space in its path), removed after a successful run unless ``keep`` (the
+    waveform is in it); kept after a failure, for its logs."""
+    work = str(run_folder(f"sim-{simulator}"))
+    yield work
+    if not keep:
+        shutil.rmtree(work, ignore_errors=True)
+        shutil.rmtree(work + "-native", ignore_errors=True)
 
 
 def run(args) -> int:

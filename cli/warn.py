@@ -39,6 +39,8 @@ from warner.scenes import SCENES, make_scene, write_sequence
 
 from .common import output_folder, progress_bar
 from .errors import UserError
+from .native import native_stderr_captured
+from .validate import check_fps
 
 __all__ = ["add_parser", "run", "read_sequence"]
 
@@ -105,7 +107,8 @@ class _Frames:
         else:
             if not os.access(path, os.R_OK):
                 raise UserError(f"{what} {path}: not readable (permission denied)")
-            cap = cv2.VideoCapture(path)
+            with native_stderr_captured():  # FFmpeg's own complaints: our one line says it
+                cap = cv2.VideoCapture(path)
             if not cap.isOpened():
                 raise UserError(f"{what} {path}: neither a folder nor a video OpenCV can read")
             fps = cap.get(cv2.CAP_PROP_FPS)
@@ -118,10 +121,12 @@ class _Frames:
             for f in self.files:
                 yield load_image(f, f"{self.what} frame")
             return
-        cap = cv2.VideoCapture(self.path)
+        with native_stderr_captured():
+            cap = cv2.VideoCapture(self.path)
         k = 0
         while True:
-            ok, img = cap.read()
+            with native_stderr_captured():
+                ok, img = cap.read()
             if not ok:
                 break
             yield to_grey(img, f"{self.what} {self.path} frame {k}")
@@ -179,8 +184,7 @@ def _camera(args, width: int, height: int):
 
 
 def _check_args(args):
-    if args.fps is not None and not (math.isfinite(args.fps) and args.fps > 0):
-        raise UserError(f"--fps {args.fps}: must be a positive number")
+    check_fps(args.fps, "--fps")
     if not 1 <= args.line_step <= 64:
         raise UserError(f"--line-step {args.line_step}: must be 1 .. 64")
     if args.max_frames is not None and args.max_frames < 1:
@@ -319,8 +323,8 @@ def _run_evaluate(args) -> int:
         fps_list = tuple(float(f) for f in args.eval_fps.split(","))
     except ValueError:
         raise UserError(f"--eval-fps {args.eval_fps!r}: comma-separated numbers") from None
-    if not all(f > 0 for f in fps_list):
-        raise UserError(f"--eval-fps {args.eval_fps!r}: frame rates must be positive")
+    for f in fps_list:
+        check_fps(f, f"--eval-fps {args.eval_fps!r}:")
     cam = None
     if any(getattr(args, o) is not None for o in ("focal_px", "baseline_m", "camera_height_m",
                                                   "horizon_row")):

@@ -35,13 +35,28 @@ from cocotb_tools.runner import get_results
 
 __all__ = ["ROOT", "BUILD", "MODELS", "RUNS", "SIMULATORS", "SIMULATOR_EXE", "verilog", "write_verilog",
            "icarus_source", "tool_env", "check_simulator", "waves_requested", "SimSettings", "Model",
-           "SimRun", "model_key", "build", "run_cocotb", "LINT_WAIVERS", "lint", "SimulatorMissing"]
+           "SimRun", "model_key", "build", "run_cocotb", "run_folder", "LINT_WAIVERS", "lint",
+           "SimulatorMissing"]
 
 ROOT = Path(__file__).resolve().parent.parent
 BUILD = ROOT / "build"
-#: the model cache (one folder per sources and settings) and the per-run folders
-MODELS = BUILD / "models"
-RUNS = BUILD / "runs"
+
+
+def _without_spaces(folder: Path) -> Path:
+    """``folder``, or when its path holds a space (GNU make, which cocotb and Verilator build with,
+    cannot build there) a folder of the same purpose under the system's temporary directory."""
+    if " " not in str(folder):
+        return folder
+    tmp = Path(tempfile.gettempdir())
+    if " " in str(tmp):
+        tmp = Path("/tmp")
+    return tmp / f"seeing-eye-{hashlib.sha256(str(folder).encode()).hexdigest()[:12]}" / folder.name
+
+
+#: the model cache (one folder per sources and settings) and the per-run folders, under build/
+#: (or a temporary folder when the repository's path holds a space)
+MODELS = _without_spaces(BUILD / "models")
+RUNS = _without_spaces(BUILD / "runs")
 SIMULATORS = ("verilator", "icarus")
 #: the executable each simulator needs on PATH
 SIMULATOR_EXE = {"verilator": "verilator", "icarus": "iverilog"}
@@ -124,7 +139,7 @@ def tool_env() -> dict:
         # C++ compiles through ccache; paths under build/ hashed relative, so a model built in
         # another (temporary) folder hits the cache
         flags = f"{flags} OBJCACHE=ccache"
-        env.setdefault("CCACHE_BASEDIR", str(BUILD))
+        env.setdefault("CCACHE_BASEDIR", str(MODELS.parent))
     env["MAKEFLAGS"] = flags
     return env
 
@@ -260,8 +275,7 @@ class Model:
         s = self.settings
         own = run_dir is None
         if own:
-            RUNS.mkdir(parents=True, exist_ok=True)
-            run_dir = Path(tempfile.mkdtemp(prefix=f"{s.toplevel}-{s.simulator}-", dir=RUNS))
+            run_dir = run_folder(f"{s.toplevel}-{s.simulator}")
         run_dir = Path(run_dir).resolve()
         run_dir.mkdir(parents=True, exist_ok=True)
         test_env = {k: (v if isinstance(v, str) else json.dumps(v)) for k, v in (env or {}).items()}
@@ -361,7 +375,7 @@ def build(settings: SimSettings, component=None, sources=()) -> Model:
         except SimulatorMissing:
             raise
         except RuntimeError as exc:
-            keep = BUILD / "failed" / folder.name
+            keep = MODELS.parent / "failed" / folder.name
             shutil.rmtree(keep, ignore_errors=True)
             keep.parent.mkdir(parents=True, exist_ok=True)
             tmp.rename(keep)
@@ -377,6 +391,13 @@ def build(settings: SimSettings, component=None, sources=()) -> Model:
         return Model(settings, folder, build_s, False)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+
+
+def run_folder(prefix: str) -> Path:
+    """A new, uniquely named folder under :data:`RUNS` (never shared by two runs, whatever their
+    output folders are called; its path holds no space); the caller removes it."""
+    RUNS.mkdir(parents=True, exist_ok=True)
+    return Path(tempfile.mkdtemp(prefix=f"{prefix}-", dir=RUNS))
 
 
 def run_cocotb(settings: SimSettings, test_module: str, component=None, *, sources=(),
