@@ -57,8 +57,11 @@ def main(argv=None) -> int:
     command = "seeing-eye"
     try:
         with terminate_as_exit():
-            args = build_parser().parse_args(argv)
+            parser = build_parser()
+            args, extra = parser.parse_known_args(argv)
             command = f"seeing-eye {args.command}"
+            if extra:  # named by the subcommand, like its other errors
+                parser.exit(2, f"{command}: error: unrecognized arguments: {' '.join(extra)}\n")
             if isinstance(getattr(args, "out", None), str) and args.out:
                 args.out = tidy_path(args.out)  # one slash in the summary's paths
             try:
