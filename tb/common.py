@@ -27,7 +27,7 @@ import numpy as np
 from amaranth.hdl import Shape
 
 from golden.config import Config
-from sim.hdl import SIMULATORS, SimSettings, run_cocotb
+from sim.hdl import SIMULATORS, SimSettings, random_init_plusargs, run_cocotb
 
 __all__ = ["SIMULATORS", "config_env", "build_dir", "run_block", "env_config", "env_seed", "env_json",
            "pack", "unpack", "mismatch", "no_pause", "random_pause", "random_gaps", "Clocked", "BlockTB",
@@ -50,14 +50,20 @@ def build_dir(request) -> Path:
 
 
 def run_block(sim: str, request, component, toplevel: str, module: str, cfg: Config,
-              seed: int | None = None, testcase=None, **env):
+              seed: int | None = None, testcase=None, random_init: int | None = None, **env):
     """Elaborate ``component`` (built once per Verilog text and simulator, then reused), run the
-    cocotb tests of ``module`` on ``sim`` in a fresh run folder."""
+    cocotb tests of ``module`` on ``sim`` in a fresh run folder. ``random_init=N``: from a random
+    initial state (:class:`sim.hdl.SimSettings`; Verilator's random values seeded with N, Icarus's X)."""
     seed = int(os.environ.get("SEEING_EYE_SEED", "0")) if seed is None else seed
-    print(f"{toplevel} on {sim}: seed {seed}")
+    print(f"{toplevel} on {sim}: seed {seed}" + ("" if random_init is None else f", random initial state "
+                                                 f"{random_init if sim == 'verilator' else 'X'}"))
     extra = {"SEEING_EYE_CONFIG": config_env(cfg), "SEEING_EYE_SEED": str(seed)}
     extra.update({k: v if isinstance(v, str) else json.dumps(v) for k, v in env.items()})
-    run = run_cocotb(SimSettings(sim, toplevel), module, component, env=extra, testcase=testcase)
+    settings = SimSettings(sim, toplevel)
+    if random_init is not None:
+        settings = SimSettings(sim, toplevel, random_init=True,
+                               plusargs=random_init_plusargs(random_init) if sim == "verilator" else ())
+    run = run_cocotb(settings, module, component, env=extra, testcase=testcase)
     reuse = "reused" if run.model.reused else f"built in {run.model.build_s:.1f} s"
     print(f"{toplevel} on {sim}: model {run.model.folder.name} {reuse}, ran in {run.run_s:.1f} s")
     return run

@@ -369,6 +369,37 @@ if cocotb:
         assert await b.run(c, plan_c, host_idle=0.2) == len(draws)
         b.finish()
 
+    @cocotb.test(timeout_time=10, timeout_unit="ms")
+    async def check_reset_during_refill(dut):
+        """The FIFO runs dry with the registers waiting; the host refills it a byte per cycle and a
+        reset lands 1 .. 5 cycles into the refill (bytes in the FIFO's RAM, its output register and on
+        their way into a register; a byte still offered in the reset cycle): the next line draws
+        exactly its own bytes, nothing of the refill survives."""
+        b = RngTB(dut)
+        for cut in (1, 2, 3, 4, 5):
+            await b.reset()
+            a, c = _stream(b.rng, 300), _stream(b.rng, 250)
+            plan_a, plan_c = random_plan(b.rng, 300), random_plan(b.rng, 280)
+            b.expect(golden_draws(a, plan_a, b.cfg))
+            made = await b.run(a[:40], plan_a)  # more draws planned than bytes: the FIFO runs dry
+            assert made < len(plan_a) and int(dut.level.value) == 0
+            for k in range(cut):  # the refill, no takes
+                await FallingEdge(dut.clk)
+                dut.i__valid.value, dut.i__payload.value = 1, int(a[40 + k])
+            await FallingEdge(dut.clk)
+            dut.rst.value = 1  # reset with the next refill byte still offered
+            await FallingEdge(dut.clk)
+            b.idle_inputs()
+            dut.rst.value = 0
+            await ReadOnly()
+            assert int(dut.level.value) == 0 and not any(int(v.value) for v in b.valid), \
+                f"refill cut at {cut}: state survived the reset"
+            draws = golden_draws(c, plan_c, b.cfg)
+            b.expect(draws)
+            await FallingEdge(dut.clk)
+            assert await b.run(c, plan_c, host_idle=0.2) == len(draws)
+        b.finish()
+
     @cocotb.test(timeout_time=10, timeout_unit="ms", expect_fail=True)
     async def check_scoreboard_fails(dut):
         """A deliberately wrong expectation (one bit of one draw) must fail the scoreboard."""
