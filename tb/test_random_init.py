@@ -19,12 +19,12 @@ import pytest
 from amaranth.hdl import Module, Signal
 from amaranth.lib import wiring
 from amaranth.lib.wiring import Out
+from test_fitness import FitnessHarness
+from test_line_engine import engine_cfg, harness
 
 from common import run_block
 from golden.config import Config
 from rtl.rng import RandomSource
-from test_fitness import FitnessHarness
-from test_line_engine import engine_cfg, harness
 
 try:
     import cocotb
@@ -39,7 +39,8 @@ class PowerUp(wiring.Component):
     """One reset-less register with an initial value of 0x5A: what it shows before any clock edge is
     the simulator's power-up state."""
 
-    o: Out(8)
+    def __init__(self):
+        super().__init__({"o": Out(8)})
 
     def elaborate(self, platform):
         m = Module()
@@ -90,8 +91,9 @@ def test_rng_from_random_state(sim, seed, request):
 def test_fitness_from_random_state(sim, seed, request):
     cfg = Config()
     dut = FitnessHarness(cfg, lanes=20, depth=cfg.fitness_depth, tag_bits=4)
-    run_block(sim, request, dut, "fitness_harness", "test_fitness", cfg, random_init=seed, testcase=["check_random_lines", "check_reset_in_flight"],
-              FITNESS_LANES=20, FITNESS_DEPTH=cfg.fitness_depth, FITNESS_TAG_BITS=4)
+    run_block(sim, request, dut, "fitness_harness", "test_fitness", cfg, random_init=seed,
+              testcase=["check_random_lines", "check_reset_in_flight"], FITNESS_LANES=20,
+              FITNESS_DEPTH=cfg.fitness_depth, FITNESS_TAG_BITS=4)
 
 
 @pytest.mark.parametrize("sim,seed", list(_runs()))
