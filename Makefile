@@ -16,7 +16,7 @@ RIGHT     ?=
 WAVES     ?=
 JOBS      ?= 2
 
-.PHONY: install test test-all lint evaluate demo sim sim-icarus warn-soak verilog ise synth clean
+.PHONY: install test test-all lint evaluate demo sim sim-icarus soak warn-soak verilog ise synth clean
 
 install: $(STAMP)
 
@@ -49,6 +49,13 @@ sim: $(STAMP)
 # The full default frame on Icarus: hours (about 10 h paper, 3 h segment on this machine).
 sim-icarus: $(STAMP)
 	$(MAKE) sim SIM=icarus OUT="$(or $(OUT),build/sim-icarus)"
+
+# RTL soak: FRAMES consecutive frames of a rendered walk through the top level on Verilator, every line
+# checked, random FIFO starvation and camera gaps (not part of make test; LINES per frame, default
+# every 8th line: about 10 s a frame on this machine).
+FRAMES ?= 30
+soak: $(STAMP)
+	$(BIN)/python scripts/soak.py --frames $(FRAMES) --lines "$(or $(LINES),0:480:8)" --out build/soak
 
 # False-warning soak: the clear corridor at 8 unseen seeds, 4 minutes of walking (about 40 min).
 warn-soak: $(STAMP)

@@ -65,14 +65,16 @@ def plusargs(workdir: Path, seed: int, sel: range) -> list:
 
 
 def run(cfg: Config, left, right, sel: range, seed: int, simulator: str, workdir: Path,
-        progress=None, waves: bool = False) -> CosimRecord:
-    """Simulate one frame; ``progress(done, total)`` is called as lines finish."""
+        progress=None, waves: bool = False, faults: dict | None = None) -> CosimRecord:
+    """Simulate one frame; ``progress(done, total)`` is called as lines finish. ``faults`` (the
+    soak's) sets the harness's ``starve``, ``cam_gap`` and ``fault_seed`` plusargs (see
+    ``sim/verilog/cosim_tb.v``)."""
     workdir = Path(workdir).resolve()
     if workdir.exists():
         shutil.rmtree(workdir)
     sources = prepare(cfg, left, right, workdir)
     (workdir / "record.txt").unlink(missing_ok=True)
-    args = plusargs(workdir, seed, sel)
+    args = plusargs(workdir, seed, sel) + [f"+{k}={int(v)}" for k, v in (faults or {}).items()]
     timing = {}
     if simulator == "native":
         timing["build_s"], timing["run_s"] = _native(cfg, sources, workdir, args)

@@ -352,9 +352,9 @@ _REG_INIT = re.compile(r"^(\s*reg\s+(?:signed\s+)?(?:\[[^\]]+\]\s+)?(?!\\\$auto\
 
 def strip_initial_values(text: str) -> str:
     """Amaranth/Yosys Verilog with every register's initial value removed (``reg [3:0] n = 4'h4;``
-    becomes ``reg [3:0] n;``): the power-up state is left to the simulator (X, or random values),
+    becomes ``reg [3:0] n ;``): the power-up state is left to the simulator (X, or random values),
     and only the reset makes it known. Memories and Yosys's time-0 trigger registers are kept."""
-    return _REG_INIT.sub(r"\1;", text)
+    return _REG_INIT.sub(r"\1 ;", text)  # the space ends an escaped identifier (\\$signal$1 ;)
 
 
 def random_init_plusargs(seed: int) -> list:

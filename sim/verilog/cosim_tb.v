@@ -11,6 +11,9 @@
 // Plusargs: +left=FILE +right=FILE (one hex byte per line, row-major, HEIGHT x WIDTH), +out=FILE,
 // +seed=N, +sel_start=N +sel_stop=N +sel_step=N, +lines=N (how many lines the selection holds),
 // +finish (end the simulation when the frame is done, for runs without cocotb).
+// Faults (default none): +starve=N holds the host's random bytes back in about N of 256 cycles (a
+// starved random FIFO), +cam_gap=N leaves about N of 256 camera cycles without a pixel (gaps inside
+// and between lines), both drawn from a xorshift32 seeded by +fault_seed=N; they change timing only.
 // The camera sends the lines of one frame in order, each as soon as the design's line_ready allows,
 // one pixel per clock on both cameras at once.
 `timescale 1ns/1ps
@@ -33,8 +36,11 @@ module cosim_tb #(parameter WIDTH = 640, parameter HEIGHT = 480, parameter DISP_
     reg [7:0] left_img  [0:WIDTH*HEIGHT-1];
     reg [7:0] right_img [0:WIDTH*HEIGHT-1];
     reg [1023:0] left_file, right_file, out_file;
-    integer fd, seed, sel_start, sel_stop, sel_step, n_lines;
+    integer fd, seed, sel_start, sel_stop, sel_step, n_lines, starve, cam_gap, fault_seed;
     initial begin
+        if (!$value$plusargs("starve=%d", starve)) starve = 0;
+        if (!$value$plusargs("cam_gap=%d", cam_gap)) cam_gap = 0;
+        if (!$value$plusargs("fault_seed=%d", fault_seed)) fault_seed = 1;
         if (!$value$plusargs("left=%s", left_file)) $fatal(1, "cosim_tb: +left=FILE missing");
         if (!$value$plusargs("right=%s", right_file)) $fatal(1, "cosim_tb: +right=FILE missing");
         if (!$value$plusargs("out=%s", out_file)) $fatal(1, "cosim_tb: +out=FILE missing");
@@ -49,13 +55,29 @@ module cosim_tb #(parameter WIDTH = 640, parameter HEIGHT = 480, parameter DISP_
         if (fd == 0) $fatal(1, "cosim_tb: cannot write the output file");
     end
 
+    // ---- the faults: a xorshift32 per cycle ----
+    reg [31:0] fault_rng = 32'd1;
+    reg        fault_init = 1'b0;
+    wire [31:0] fr1 = fault_rng ^ (fault_rng << 13);
+    wire [31:0] fr2 = fr1 ^ (fr1 >> 17);
+    wire [31:0] fault_next = fr2 ^ (fr2 << 5);
+    always @(posedge clk) begin
+        if (!fault_init) begin
+            fault_rng <= (fault_seed == 0) ? 32'd1 : fault_seed[31:0];
+            fault_init <= 1'b1;
+        end else
+            fault_rng <= fault_next;
+    end
+    wire       host_enable = ({24'd0, fault_rng[7:0]} >= starve);
+    wire       cam_hold = ({24'd0, fault_rng[15:8]} < cam_gap);
+
     // ---- the cameras ----
     reg        sending;
     reg        frame_sent;
     reg [15:0] y;
     reg [15:0] x;
     wire       line_ready;
-    wire       pix_valid = sending;
+    wire       pix_valid = sending && !cam_hold;
     wire [31:0] addr = y * WIDTH + x;
     wire       first = (x == 0);
     wire       last = (x == WIDTH - 1);
@@ -68,6 +90,8 @@ module cosim_tb #(parameter WIDTH = 640, parameter HEIGHT = 480, parameter DISP_
         end else if (run && !frame_sent) begin
             if (!sending) begin
                 if (line_ready) sending <= 1'b1;
+            end else if (cam_hold) begin
+                // a gap: no pixel this cycle
             end else if (last) begin
                 sending <= 1'b0; x <= 16'd0;
                 if (y == HEIGHT - 1) frame_sent <= 1'b1; else y <= y + 16'd1;
@@ -103,7 +127,7 @@ module cosim_tb #(parameter WIDTH = 640, parameter HEIGHT = 480, parameter DISP_
     wire [31:0] written;
     host_random host (
         .clk(clk), .rst(rst), .seed(seed[31:0]), .line(line_index), .go(line_start), .gap(8'd0),
-        .enable(1'b1), .o__valid(rnd_valid), .o__ready(rnd_ready), .o__payload(rnd_payload),
+        .enable(host_enable), .o__valid(rnd_valid), .o__ready(rnd_ready), .o__payload(rnd_payload),
         .written(written)
     );
 
