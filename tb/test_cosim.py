@@ -10,10 +10,14 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
+from accuracy.io import demo_pair
 from cli.errors import USER_ERRORS as InputError
 from cli.sim import simulate
+from golden import preset
+from sim import cosim
 
 # Icarus runs this design at a few hundred cycles per second (a paper line is 47k cycles), so it
 # gets two segment lines here and a paper line in the slow suite
@@ -44,12 +48,6 @@ def test_cosim_subset(sim, mode, lines, tmp_path):
 
 def test_mismatch_is_reported():
     """A corrupted RTL record must fail the check and name the line and the first pixel."""
-    import numpy as np
-
-    from accuracy.io import demo_pair
-    from golden import preset
-    from sim import cosim
-
     cfg = preset("segment")
     left, right, _, _ = demo_pair(cfg)
     sel = range(0, 2)
@@ -80,3 +78,20 @@ def test_bad_input(kwargs, needle, tmp_path):
     with pytest.raises(InputError, match=needle.replace("(", r"\(")):
         simulate(out=str(tmp_path / "never"), quiet=True, **kwargs)
     assert not (tmp_path / "never").exists()
+
+
+def test_cosim_faults_change_timing_only(tmp_path):
+    """A starved random FIFO (host bytes held back in 200 of 256 cycles) and camera pixels with gaps
+    (100 of 256 cycles empty), through the top level on Verilator: the same disparities as the golden
+    model, only later (the soak, ``make soak``, does this for 30 frames)."""
+    cfg = preset("segment")
+    left, right, _, _ = demo_pair(cfg)
+    sel = range(0, 3)
+    cycles = []
+    for k, faults in enumerate(({}, {"starve": 200, "cam_gap": 100, "fault_seed": 12345})):
+        rec = cosim.run(cfg, left, right, sel, 5, "verilator", tmp_path / f"run{k}", faults=faults)
+        _, bad = cosim.check(rec, left, right, cfg, sel, 5)
+        assert bad == [], (faults, bad[:3])
+        assert np.array_equal(rec.disparity[:3] >= -64, np.ones((3, cfg.width), bool))
+        cycles.append(rec.frame_cycles)
+    assert cycles[1] > cycles[0] * 1.2, f"the faults did not slow the frame: {cycles}"
