@@ -115,6 +115,9 @@ class RandomSource(wiring.Component):
         value = [Signal(shape, name=f"{name}_value") for name, shape in
                  zip(REGISTER_NAMES, register_shapes(cfg))]
 
+        # the waiting list and the registers' valid bits, for the proof's invariants (tests/test_formal.py)
+        self._waiting = (q, count, valid)
+
         took = [r.take & v for r, v in zip(regs, valid)]
         take_any = Signal()
         take_kind = Signal(kind)

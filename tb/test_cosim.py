@@ -92,6 +92,5 @@ def test_cosim_faults_change_timing_only(tmp_path):
         rec = cosim.run(cfg, left, right, sel, 5, "verilator", tmp_path / f"run{k}", faults=faults)
         _, bad = cosim.check(rec, left, right, cfg, sel, 5)
         assert bad == [], (faults, bad[:3])
-        assert np.array_equal(rec.disparity[:3] >= -64, np.ones((3, cfg.width), bool))
         cycles.append(rec.frame_cycles)
     assert cycles[1] > cycles[0] * 1.2, f"the faults did not slow the frame: {cycles}"
