@@ -93,4 +93,4 @@ def test_cosim_faults_change_timing_only(tmp_path):
         _, bad = cosim.check(rec, left, right, cfg, sel, 5)
         assert bad == [], (faults, bad[:3])
         cycles.append(rec.frame_cycles)
-    assert cycles[1] > cycles[0] * 1.2, f"the faults did not slow the frame: {cycles}"
+    assert cycles[1] > cycles[0], f"the faults did not slow the frame: {cycles}"

@@ -96,7 +96,14 @@ def test_fitness_from_random_state(sim, seed, request):
               FITNESS_DEPTH=cfg.fitness_depth, FITNESS_TAG_BITS=4)
 
 
-@pytest.mark.parametrize("sim,seed", list(_runs()))
+def _engine_runs():
+    # the engine's random-init model is a build of its own: one Verilator seed in make test, the
+    # other seeds and Icarus (minutes on the engine) in make test-all
+    for k, p in enumerate(_runs()):
+        yield p if k == 0 else pytest.param(*p.values, id=p.id, marks=pytest.mark.slow)
+
+
+@pytest.mark.parametrize("sim,seed", list(_engine_runs()))
 def test_line_engine_from_random_state(sim, seed, request):
     cfg = engine_cfg("segment-small")
     run_block(sim, request, harness(cfg), "engine_harness", "test_line_engine", cfg, random_init=seed,

@@ -146,6 +146,7 @@ class BankAddresses(Elaboratable):
         m.d.comb += [bank.rnd10.eq(rng.rnd10.value),
                      Assume(bank.addr_in < cfg.population), Assume(bank.c_addr_in < cfg.population),
                      Assume(sum((getattr(rng, n).take for n in REGISTER_NAMES), Const(0, 3)) <= 1),
+                     Assert(rng.rnd10.value < cfg.population),  # the invariant that carries the step
                      Assert(bank.addr_out < bank.depth), Assert(~bank.w_en | (bank.addr_in < bank.depth))]
         return m
 
