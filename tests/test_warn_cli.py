@@ -150,7 +150,7 @@ def test_missing_and_unreadable_frames(frames, tmp_path, capsys):
     (["--baseline-m", "0"], "--baseline-m 0.0: must be a positive number"),
     (["--camera-height-m", "nan"], "--camera-height-m nan: must be a positive number"),
     (["--horizon-row", "-5000"], "camera: horizon row -5000.0 implies a pitch of"),
-    (["--fps", "0"], "--fps 0.0: must be a positive number"),
+    (["--fps", "0"], "--fps 0.0: must be 1 .. 240 frames per second"),
     (["--matcher", "magic"], "--matcher 'magic': choose one of"),
 ])
 def test_impossible_parameters(frames, tmp_path, capsys, opts, fragment):
