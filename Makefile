@@ -28,7 +28,7 @@ SYNTH_OPTS ?=
 # The configuration options every command takes: MODE=, CONFIG=FILE.toml and SET="key=value key=value".
 CFG_ARGS = $(if $(MODE),--mode $(MODE)) $(if $(CONFIG),--config "$(CONFIG)") $(foreach s,$(SET),--set $(s))
 
-.PHONY: install test test-all lint evaluate throughput demo sim sim-icarus warn-soak bench-warner verilog ise synth pnr config clean
+.PHONY: install test test-all lint evaluate throughput demo sim sim-icarus soak warn-soak bench-warner verilog ise synth pnr config clean
 
 install: $(STAMP)
 
@@ -62,12 +62,19 @@ throughput: $(STAMP)
 
 sim: $(STAMP)
 	$(BIN)/seeing-eye sim --simulator $(SIM) $(CFG_ARGS) --seed $(SEED) --clock-mhz $(CLOCK_MHZ) \
-	  $(if $(LEFT),--left "$(LEFT)") $(if $(RIGHT),--right "$(RIGHT)") $(if $(LINES),--lines $(LINES)) \
+	  $(if $(LEFT),--left "$(LEFT)") $(if $(RIGHT),--right "$(RIGHT)") $(if $(LINES),--lines "$(LINES)") \
 	  $(if $(OUT),--out "$(OUT)") $(if $(WAVES),--waves) $(if $(BUDGET),--budget)
 
 # The full default frame on Icarus: hours (about 10 h paper, 3 h segment on this machine).
 sim-icarus: $(STAMP)
-	$(MAKE) sim SIM=icarus OUT=$(or $(OUT),build/sim-icarus)
+	$(MAKE) sim SIM=icarus OUT="$(or $(OUT),build/sim-icarus)"
+
+# RTL soak: FRAMES consecutive frames of a rendered walk through the top level on Verilator, every line
+# checked, random FIFO starvation and camera gaps (not part of make test; LINES per frame, default
+# every 8th line: about 10 s a frame on this machine).
+FRAMES ?= 30
+soak: $(STAMP)
+	$(BIN)/python scripts/soak.py --frames $(FRAMES) --lines "$(or $(LINES),0:480:8)" --out build/soak
 
 # False-warning soak: the clear corridor at 8 unseen seeds with 4 head motions (level, pitched,
 # bobbing, rolled), 16 minutes of walking (about 3 h with the segment GA on 2 cores).

@@ -21,6 +21,7 @@ from .common import (
 )
 from .configuration import Resolved, resolve
 from .errors import UserError
+from .validate import check_truth_lines
 
 __all__ = ["add_parser", "run", "run_match"]
 
@@ -53,6 +54,7 @@ def run_match(left=None, right=None, gt=None, mode="paper", seed=0, lines=None, 
     cfg = inp.cfg
     sel = parse_lines(lines, cfg.height)
     inp.info["config_source"] = resolved.source
+    check_truth_lines(inp.truth, sel, f"ground truth {gt}" if gt else "the demo ground truth")
     with output_folder(out) as stage:
         return match_pair(inp.left, inp.right, inp.truth, cfg, seed, sel, stage, lines or f"0:{cfg.height}:1",
                           inp.info, compare=compare, image_width=inp.image_width,

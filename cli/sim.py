@@ -3,12 +3,13 @@
 
 from __future__ import annotations
 
-import os
+import shutil
 import sys
+from contextlib import contextmanager
 
 from golden.cycles import has_model
 from rtl.limits import check_hardware
-from sim.hdl import SIMULATORS, SimulatorMissing, check_simulator, tool_env
+from sim.hdl import SIMULATORS, SimulatorMissing, check_simulator, run_folder, tool_env
 from sim.simulate import simulate_pair
 
 from .common import (
@@ -24,8 +25,9 @@ from .common import (
 )
 from .configuration import Resolved, resolve
 from .errors import UserError
+from .validate import check_truth_lines
 
-__all__ = ["add_parser", "run", "simulate", "over_budget", "KINDS"]
+__all__ = ["add_parser", "run", "simulate", "over_budget", "sim_work_folder", "KINDS"]
 
 #: The simulators ``--simulator`` takes (native: Verilator's own main, no cocotb).
 KINDS = SIMULATORS + ("native",)
@@ -68,7 +70,8 @@ def simulate(left=None, right=None, gt=None, mode="paper", seed=0, lines=None, o
              simulator="verilator", clock_mhz=100.0, waves=False, vs_native=False, quiet=False,
              config: Resolved | None = None, resize=None, calib=None) -> dict:
     """Check the input, then co-simulate into the output folder ``out`` (untouched when anything is
-    refused); the model is built next to it, in ``.OUT-SIMULATOR``."""
+    refused); the model comes from the cache under ``build/models``, the run happens in a work folder
+of its own (:func:`sim_work_folder`)."""
     check_simulator_option(simulator)
     resolved = config or resolve(mode)
     seed = check_seed(seed)
@@ -79,15 +82,27 @@ def simulate(left=None, right=None, gt=None, mode="paper", seed=0, lines=None, o
     check_hardware(cfg)
     sel = parse_lines(lines, cfg.height)
     inp.info["config_source"] = resolved.source
-    work = os.path.join(os.path.dirname(os.path.abspath(out)), f".{os.path.basename(out)}-{simulator}")
+    check_truth_lines(inp.truth, sel, f"ground truth {gt}" if gt else "the demo ground truth")
 
     def progress(what, name):
         return None if quiet else progress_bar(len(sel), f"{what} {name}")
 
-    with output_folder(out) as stage:
+    with output_folder(out) as stage, sim_work_folder(simulator, keep=waves) as work:
         return simulate_pair(inp.left, inp.right, inp.truth, inp.info, cfg, sel, seed, stage, work,
                              lines or f"0:{cfg.height}:1", simulator, clock_mhz, waves, vs_native,
                              progress=progress, image_width=inp.image_width)
+
+
+@contextmanager
+def sim_work_folder(simulator: str, keep: bool = False):
+    """The run's work folder: new and uniquely named under ``build/runs`` (:func:`sim.hdl.run_folder`,
+    never beside OUT, no space in its path), removed after a successful run unless ``keep`` (the
+    waveform is in it); kept after a failure, for its logs."""
+    work = str(run_folder(f"sim-{simulator}"))
+    yield work
+    if not keep:
+        shutil.rmtree(work, ignore_errors=True)
+        shutil.rmtree(work + "-native", ignore_errors=True)
 
 
 def run(args) -> int:
