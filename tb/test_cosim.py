@@ -4,16 +4,24 @@ The whole 640x480 frame runs in `make sim`; here a few lines per mode go through
 (cameras, smoothers, double-buffered line memories, engine, host generator) and each is compared
 with the golden model. The camera sends every line up to the last selected one, so the subsets
 start near the top of the frame to keep Icarus short.
+
+Configurations other than the default (issue 14) run through the command line as a user types them,
+one Verilator model each and several pairs or line sets per model: the range 0..127, and a 752-pixel
+camera line (EuRoC's raw frames, rectified with their calibration and padded to 760).
 """
 
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
+from cli import main
 from cli.errors import USER_ERRORS as InputError
 from cli.sim import simulate
+
+DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
 # Icarus runs this design at a few hundred cycles per second (a paper line is 47k cycles), so it
 # gets two segment lines here and a paper line in the slow suite
@@ -80,3 +88,50 @@ def test_bad_input(kwargs, needle, tmp_path):
     with pytest.raises(InputError, match=needle.replace("(", r"\(")):
         simulate(out=str(tmp_path / "never"), quiet=True, **kwargs)
     assert not (tmp_path / "never").exists()
+
+
+# ---- configurations other than the default (issue 14) ----------------------------------------
+def sim_cli(argv, out, capsys) -> dict:
+    """``seeing-eye sim ARGV --out OUT`` in this process; every checked line must equal the golden
+    model's (exit status 0, no mismatch in the report); returns the report."""
+    code = main(["sim", *argv, "--out", str(out)])
+    stdout, err = capsys.readouterr()
+    assert code == 0, err
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["lines_mismatched"] == 0, rep["mismatches"]
+    assert "lines mismatched : 0" in stdout
+    print(stdout)
+    return rep
+
+
+def middlebury(name: str) -> Path:
+    folder = DATA / "middlebury" / name
+    if not (folder / "left.png").is_file():
+        pytest.fail(f"the Middlebury pair is missing: looked for {folder}/left.png")
+    return folder
+
+
+def test_cosim_range_0_127(tmp_path, capsys):
+    """``--set disp_max=127`` (a 128-level sweep, 13-bit disparities) on one model: the demo pair, and
+    Middlebury Art (true disparities 37..112 at its 695x555, read in place) resized to the same
+    640x480, on lines where the scene is nearer than the default range's 63 pixels."""
+    wide = ["--mode", "segment", "--set", "disp_max=127"]
+    rep = sim_cli([*wide, "--lines", "100:104"], tmp_path / "demo", capsys)
+    assert rep["config"]["disp_max"] == 127 and rep["lines_checked"] == 4
+    art = middlebury("art")
+    rep = sim_cli([*wide, "--left", str(art / "left.png"), "--right", str(art / "right.png"),
+                   "--resize", "640x480", "--lines", "150:480:110"], tmp_path / "art", capsys)
+    assert rep["build_s"] == 0 and rep["lines_checked"] == 3  # the demo's model, reused
+
+
+def test_cosim_752_camera_line(tmp_path, capsys):
+    """A real 752x480 camera (EuRoC's raw frames, rectified with their sensor.yaml): the top level
+    sees 760-pixel lines (38 control points), the map is cropped back to 752."""
+    euroc = DATA / "euroc_micro"
+    frames = sorted((euroc / "mav0" / "cam0" / "data").glob("*.png"))
+    if not frames:
+        pytest.fail(f"the EuRoC frames are missing: looked for {euroc}/mav0/cam0/data")
+    left, right = frames[10], euroc / "mav0" / "cam1" / "data" / frames[10].name
+    rep = sim_cli(["--left", str(left), "--right", str(right), "--calib", str(euroc / "mav0"),
+                   "--mode", "segment", "--lines", "200:204"], tmp_path / "euroc", capsys)
+    assert (rep["width"], rep["matcher_width"], rep["lines_checked"]) == (752, 760, 4)

@@ -22,6 +22,7 @@ from common import Clocked, env_config, env_json, env_seed, pack, run_block
 from golden.config import Config, preset
 from golden.fitness import total
 from golden.ga import match_lines
+from rtl.limits import check_hardware
 
 TRACE_DEPTH = 2048
 
@@ -321,10 +322,27 @@ if cocotb:
 
 
 # ---- pytest side ------------------------------------------------------------------------------
+#: Configurations other than the modes' own (issue 14), by name: (mode, overrides). Each is one model.
+OTHER_CONFIGS = {
+    # the paper GA on a finer grid (40 control points every 16 pixels, 8 lanes: 80 beats a citizen)
+    # over a range that reaches behind the rig (-8..40)
+    "paper-s16-l8-range": ("paper", dict(spacing=16, lanes=8, disp_min=-8, disp_max=40)),
+    # the segment GA over 128 levels (0..127: a 128-level sweep, 12-bit disparities) on 160-pixel
+    # lines at spacing 16 and 8 lanes, small enough for Icarus
+    "segment-s16-l8-wide-160": ("segment", dict(width=160, height=120, spacing=16, lanes=8, disp_max=127)),
+}
+
+
 def engine_cfg(name: str) -> Config:
     """A configuration by name: a mode, ``stop`` (the paper GA with a threshold real lines reach in
-    their first generation), or ``<mode>-small`` (160x120 lines of the same pair, 16 disparity
-    levels, 8 genes: every check in a fraction of the cycles, for Icarus)."""
+    their first generation), ``<mode>-small`` (160x120 lines of the same pair, 16 disparity
+    levels, 8 genes: every check in a fraction of the cycles, for Icarus), or one of
+    :data:`OTHER_CONFIGS` (checked against the hardware's limits, as the commands do)."""
+    if name in OTHER_CONFIGS:
+        mode, overrides = OTHER_CONFIGS[name]
+        cfg = preset(mode, **overrides)
+        check_hardware(cfg)
+        return cfg
     small = name.endswith("-small")
     base = name[:-6] if small else name
     if base == "stop":
@@ -347,6 +365,9 @@ CASES = [
     ("icarus", "paper-small", [40, 80], "check_real_lines"),  # the other checks: segment-small
     ("icarus", "segment-small", [60, 61, 62], None),
     ("icarus", "stop-small", [25], "check_real_lines"),
+    # other configurations (issue 14): real lines, every citizen's cost and the disparity bit-exact
+    ("verilator", "paper-s16-l8-range", [60, 240, 420], "check_real_lines"),
+    ("icarus", "segment-s16-l8-wide-160", [50, 51, 52], "check_real_lines"),
 ]
 
 
