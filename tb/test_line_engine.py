@@ -327,9 +327,10 @@ OTHER_CONFIGS = {
     # the paper GA on a finer grid (40 control points every 16 pixels, 8 lanes: 80 beats a citizen)
     # over a range that reaches behind the rig (-8..40)
     "paper-s16-l8-range": ("paper", dict(spacing=16, lanes=8, disp_min=-8, disp_max=40)),
-    # the segment GA over 128 levels (0..127: a 128-level sweep, 12-bit disparities) on 160-pixel
-    # lines at spacing 16 and 8 lanes, small enough for Icarus
-    "segment-s16-l8-wide-160": ("segment", dict(width=160, height=120, spacing=16, lanes=8, disp_max=127)),
+    # the segment GA over 128 levels (0..127: a 128-level sweep, 13-bit disparities) on 160-pixel
+    # lines, small enough for Icarus (at spacing 16 and 8 lanes, 20 beats a citizen, Icarus takes
+    # minutes a line; that grid runs on Verilator above)
+    "segment-wide-160": ("segment", dict(width=160, height=120, disp_max=127)),
 }
 
 
@@ -367,7 +368,7 @@ CASES = [
     ("icarus", "stop-small", [25], "check_real_lines"),
     # other configurations (issue 14): real lines, every citizen's cost and the disparity bit-exact
     ("verilator", "paper-s16-l8-range", [60, 240, 420], "check_real_lines"),
-    ("icarus", "segment-s16-l8-wide-160", [50, 51, 52], "check_real_lines"),
+    ("icarus", "segment-wide-160", [50, 51], "check_real_lines"),
 ]
 
 
