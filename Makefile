@@ -19,6 +19,7 @@ WAVES     ?=
 BUDGET    ?=
 EVAL_JOBS ?=
 JOBS      ?= 2
+PYTEST_ARGS ?=
 BOARD     ?= ecp5-85f
 PNR_SEED  ?= 1
 PINS      ?=
@@ -38,7 +39,7 @@ $(STAMP): pyproject.toml scripts/install.sh
 
 # The default suite: golden model, RTL blocks on Verilator and Icarus, lint, short co-simulations.
 test: $(STAMP)
-	$(BIN)/pytest -n $(JOBS) -m "not slow"
+	$(BIN)/pytest -n $(JOBS) -m "not slow" $(PYTEST_ARGS)
 
 # Every test, including the slow ones (20-line engines and a paper line on Icarus, ~30 min).
 test-all: $(STAMP)
