@@ -54,7 +54,8 @@ demo: $(STAMP)
 # Every development pair (motorcycle + ../shared/data/middlebury), one process per core unless
 # EVAL_JOBS=N; rewrites docs/evaluation.md/.json, docs/images/eval_*.png and the README's table.
 evaluate: $(STAMP)
-	$(BIN)/python scripts/evaluate.py --out docs --readme README.md $(if $(EVAL_JOBS),--jobs $(EVAL_JOBS))
+	$(BIN)/python scripts/evaluate.py --out $(or $(OUT),docs) --readme README.md $(if $(EVAL_JOBS),--jobs $(EVAL_JOBS)) \
+	  $(if $(CONFIG),--config "$(CONFIG)") $(foreach s,$(SET),--set $(s))
 
 # docs/throughput.md: the cycle bounds, the demo pair on Verilator per mode, the cap's accuracy cost
 # (tens of minutes; --parts bounds,rtl,accuracy runs a part alone).

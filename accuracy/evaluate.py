@@ -174,10 +174,13 @@ def load_pair(pair: Pair, cfg: Config):
     return left, right, truth
 
 
-def pair_config(mode: str, truth: np.ndarray, image_width: int) -> Config:
-    """The preset of ``mode`` at the pair's size (width padded to whole spacings) and fitted range."""
-    base = preset(mode)
+def pair_config(mode: str, truth: np.ndarray, image_width: int, overrides: dict | None = None) -> Config:
+    """The preset of ``mode`` (with the user's ``overrides``, from ``--config``/``--set``) at the pair's
+    size (width padded to whole spacings) and fitted range (unless the overrides set the range)."""
+    overrides = dict(overrides or {})
+    base = preset(mode, **overrides)
     lo, hi = fit_range(truth, base.gene_bits)
+    lo, hi = overrides.get("disp_min", lo), overrides.get("disp_max", hi)
     return dataclasses.replace(base, width=work_width(base, image_width), height=truth.shape[0],
                                disp_min=lo, disp_max=hi)
 
@@ -317,7 +320,8 @@ def _write_small_png(path: Path, img: np.ndarray, scale: float) -> float:
 
 
 def evaluate_pair(pair: Pair, out_dir: str | None = None, seeds=(0, 1, 2), line_step: int = 1,
-                  paper_line_step: int = PAPER_LINE_STEP, with_studies: bool | None = None) -> dict:
+                  paper_line_step: int = PAPER_LINE_STEP, with_studies: bool | None = None,
+                  overrides: dict | None = None) -> dict:
     """Evaluate one pair: the anchors (holes bad and filled), both modes at every seed, the DP and the
     spline fit, at the pair's fitted range. ``line_step`` evaluates every n-th line only (a quick
     check); the paper mode runs on every ``paper_line_step``-th of those. ``with_studies`` (default:
@@ -330,7 +334,7 @@ def evaluate_pair(pair: Pair, out_dir: str | None = None, seeds=(0, 1, 2), line_
     base = preset("paper")
     left, right, truth = load_pair(pair, base)
     h, w = left.shape
-    cfgs = {mode: pair_config(mode, truth, w) for mode in ("paper", "segment")}
+    cfgs = {mode: pair_config(mode, truth, w, overrides) for mode in ("paper", "segment")}
     cfg = cfgs["segment"]
     lp, rp, tp = pad_pair(left, right, truth, cfg.width)
     rows = np.arange(0, h, line_step)
@@ -424,14 +428,14 @@ def _progress_line(rep: dict, done: int, total: int) -> str:
 
 
 def evaluate_pairs(pairs: list[Pair], out_dir: str | None, jobs: int | None = None, seeds=(0, 1, 2),
-                   line_step: int = 1, log=print) -> list[dict]:
+                   line_step: int = 1, log=print, overrides: dict | None = None) -> list[dict]:
     """Every pair through :func:`evaluate_pair`, ``jobs`` at a time in separate processes (default
     one per core), longest first; a line per finished pair goes to ``log``. The reports come back in
     the order of ``pairs``."""
     jobs = max(1, min(jobs or os.cpu_count() or 1, len(pairs)))
     order = sorted(range(len(pairs)), key=lambda k: -_work(pairs[k]))
     reports = [None] * len(pairs)
-    args = dict(out_dir=out_dir, seeds=tuple(seeds), line_step=line_step)
+    args = dict(out_dir=out_dir, seeds=tuple(seeds), line_step=line_step, overrides=overrides)
     log(f"evaluate: {len(pairs)} pairs on {jobs} process{'es' if jobs > 1 else ''}")
     if jobs == 1:
         for done, k in enumerate(order, 1):

@@ -27,6 +27,8 @@ from accuracy.evaluate import (
     summarize,
     write_report,
 )
+from cli.configuration import resolve
+from golden.config import ConfigError
 
 
 def main(argv=None) -> None:
@@ -42,6 +44,10 @@ def main(argv=None) -> None:
     ap.add_argument("--pairs", help="comma-separated subset of motorcycle," + ",".join(MIDDLEBURY_PAIRS))
     ap.add_argument("--seeds", default="0,1,2", help="frame seeds of the GA modes (default 0,1,2)")
     ap.add_argument("--line-step", type=int, default=1, help="evaluate every n-th line only (a quick look)")
+    ap.add_argument("--config", metavar="FILE.toml", help="configuration keys over both GA modes' presets")
+    ap.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                    help="one configuration key over both GA modes' presets (repeatable); disp_min/disp_max "
+                         "replace the range fitted to each pair")
     ap.add_argument("--jobs", type=int, default=os.cpu_count(),
                     help="pairs evaluated at once, one process each (default: the machine's cores)")
     args = ap.parse_args(argv)
@@ -61,13 +67,19 @@ def main(argv=None) -> None:
         pairs = development_pairs(args.data, args.pairs.split(",") if args.pairs else None)
     except EvaluationError as exc:
         main_error(str(exc))
+    try:
+        resolved = resolve("segment", args.config, args.sets)
+    except ConfigError as exc:
+        main_error(str(exc))
+    overrides = {k: getattr(resolved.cfg, k) for k in resolved.explicit}
     t0 = time.perf_counter()
-    reports = evaluate_pairs(pairs, args.out, args.jobs, seeds, args.line_step)
+    reports = evaluate_pairs(pairs, args.out, args.jobs, seeds, args.line_step, overrides=overrides)
     rep = summarize(reports, time.perf_counter() - t0, min(args.jobs or 1, len(pairs)))
-    partial = args.pairs or args.line_step != 1
+    partial = args.pairs or args.line_step != 1 or overrides
     write_report(args.out, rep, None if partial else args.readme)
     if partial and args.readme:
-        print("evaluate: a subset of the pairs or lines: the README table is left as it is")
+        print("evaluate: a subset of the pairs or lines, or another configuration: the README table is "
+              "left as it is")
     print(f"evaluate: wrote {args.out}/evaluation.md, evaluation.json and images/ in "
           f"{rep['wall_time_s'] / 60:.1f} min")
 
