@@ -304,6 +304,9 @@ def _run_pairs(args, first, pairs, count, fps, matcher, stage, source, tagger=No
            "cropped_columns": crop, "frames": res["frames"]}
     if extra:
         doc.update(extra(res))
+    if res.get("range_note"):
+        doc["notes"] = [res["range_note"]]
+        print(f"seeing-eye warn: {res['range_note']}")
     with open(os.path.join(stage, "warnings.json"), "w") as f:
         json.dump(doc, f, indent=1)
         f.write("\n")

@@ -193,3 +193,15 @@ def test_nothing_left_in_an_existing_folder(frames, tmp_path, capsys):
                         "--out", str(out)], capsys)
     assert code == 2 and "0006.png" in err
     assert sorted(p.name for p in out.iterdir()) == ["keep.txt"]
+
+
+def test_configuration_reaches_the_warner_and_the_range_note(tmp_path, capsys):
+    """--set reaches the golden matcher of warn (recorded in warnings.json), and a range too small for
+    the scene is named in one line with a wider suggestion."""
+    out = tmp_path / "o"
+    code, stdout, err = run(["warn", "--scene", "bin", "--size", "320x240", "--max-frames", "3",
+                             "--line-step", "8", "--set", "disp_max=3", "--out", str(out)], capsys)
+    assert code == 0, err
+    doc = json.loads((out / "warnings.json").read_text())
+    assert doc["config"]["disp_max"] == 3 and "--set disp_max=3" in doc["config_source"]
+    assert "lies at the top of the range (disp_max 3)" in stdout and doc["notes"]

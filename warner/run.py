@@ -16,7 +16,9 @@ import os
 import cv2
 import numpy as np
 
+from accuracy.match import range_note
 from accuracy.pictures import colorize
+from golden.config import preset
 
 from .evaluate import match_rows
 from .obstacles import DetectorParams
@@ -142,7 +144,7 @@ def process(pairs, total, cam, fps, matcher, line_step, detector, stage, tagger=
                          estimate_ground=ground == "estimate", prior_given=prior_given)
     rows = np.arange(0, cam.height, line_step)
     video = _Video(stage, fps)
-    frames, warns, times, keep, outs = [], [], [], [], []
+    frames, warns, times, keep, outs, maps = [], [], [], [], [], []
     bar = progress(total, f"warn {matcher}", unit="frame") if progress else None
     n = 0
     for k, left, right in pairs:
@@ -151,6 +153,7 @@ def process(pairs, total, cam, fps, matcher, line_step, detector, stage, tagger=
             left, right = left[:, cols], right[:, cols]
         t = k / fps
         d = match_rows(left[rows], right[rows], rows, cam, matcher, k, config)
+        maps.append(d)
         o = chain.step(d, rows, t, left[rows], right[rows],
                        tagger=(lambda fd, k=k: tagger(k, fd)) if tagger else None)
         frames.append(o.as_dict(k))
@@ -174,6 +177,9 @@ def process(pairs, total, cam, fps, matcher, line_step, detector, stage, tagger=
     strip = _strip(keep)
     if strip is not None:
         cv2.imwrite(os.path.join(stage, "strip.png"), strip)
-    return {"frames": frames, "video": name, "wav": wav, "outs": outs, "policy": dataclasses.asdict(policy)}
+    ranged = config or preset(matcher if matcher in ("paper", "segment") else "paper")
+    note = range_note(np.stack(maps), ranged)  # a map piled up at the top of the range
+    return {"frames": frames, "video": name, "wav": wav, "outs": outs, "policy": dataclasses.asdict(policy),
+            "range_note": note}
 
 
