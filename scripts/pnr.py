@@ -14,11 +14,13 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from golden.config import Config  # noqa: E402
-from golden.io import InputError  # noqa: E402
-from golden.pipeline import parse_mode  # noqa: E402
+from golden.config import (  # noqa: E402
+    Config,  # noqa: E402
+    ConfigError,
+    preset,
+)
 from sim.flow import BLOCKS  # noqa: E402
-from sim.pnr import BOARDS, PnrError, TimingError, place_and_route, read_pins  # noqa: E402
+from sim.pnr import BOARDS, InputError, PnrError, TimingError, place_and_route, read_pins  # noqa: E402
 
 PROG = "seeing-eye pnr"
 
@@ -41,6 +43,14 @@ def parse_set(text: str | None) -> dict:
 class Parser(argparse.ArgumentParser):
     def error(self, message):
         self.exit(2, f"{PROG}: error: {message}\n")
+
+
+def _mode(mode, **overrides):
+    """The preset of a mode; a bad mode or value is a user mistake."""
+    try:
+        return preset(mode, **overrides)
+    except ConfigError as exc:
+        raise InputError(str(exc)) from None
 
 
 def main(argv=None) -> int:
@@ -68,7 +78,7 @@ def main(argv=None) -> int:
         if unknown:
             raise InputError(f"--set {unknown[0]}: not a configuration field; fields are {', '.join(fields)}")
         try:
-            cfg = parse_mode(args.mode, **overrides)
+            cfg = _mode(args.mode, **overrides)
         except TypeError as exc:  # a value of the wrong type
             raise InputError(f"--set: {exc}") from None
         pins = read_pins(Path(args.pins)) if args.pins else None

@@ -24,7 +24,7 @@ sites; a real board names its balls in ``pins`` (placeholder name to ball, e.g. 
 "G2"}``).
 
 A routed design whose Fmax falls below the constraint raises :class:`TimingError` once its report
-is written; a failing tool raises :class:`PnrError`; a user mistake :class:`golden.io.InputError`.
+is written; a failing tool raises :class:`PnrError`; a user mistake :class:`InputError`.
 """
 
 from __future__ import annotations
@@ -46,13 +46,17 @@ from amaranth.lib import io, wiring
 from amaranth.vendor import LatticePlatform
 
 from golden.config import Config
-from golden.io import InputError
 
 from .flow import BLOCKS, module_name
 
-__all__ = ["BOARDS", "NAME", "PnrError", "TimingError", "ECP5Platform", "BlockPins", "make_platform",
+__all__ = ["BOARDS", "NAME", "InputError", "PnrError", "TimingError", "ECP5Platform", "BlockPins",
+           "make_platform",
            "design", "read_pins", "place_and_route", "summarize", "critical_path", "main_path", "fmax_log",
            "block_of", "register_of", "timing_failure", "tool_versions"]
+
+
+class InputError(ValueError):
+    """A user mistake in a place-and-route request (a pin file, a board, a block). One line."""
 
 #: Boards (parts) the flow can target: name -> (device, package, speed grade, description).
 BOARDS = {

@@ -66,7 +66,7 @@ def files(tmp_path_factory) -> Path:
 
 # ---- the stand-ins for the long work -------------------------------------------------------------
 def fake_match_pair(l_img, r_img, truth, cfg, seed, sel, stage, selection, info, compare=False,
-                    progress=None):
+                    progress=None, image_width=None):
     assert l_img.shape == (cfg.height, cfg.width) and len(sel) <= 2
     Path(stage, "report.json").write_text("{}\n")
     return {"mode": cfg.mode, "seed": seed, "time_s": 0.0, "lines": {"count": len(sel)}}
@@ -77,11 +77,12 @@ def fake_simulate_pair(l_img, r_img, truth, info, cfg, sel, seed, stage, work, s
     return {"cycles_per_line": {"min": 1, "median": 1, "max": 1}, "fps": 1.0, "fps_estimate": 1.0,
             "simulator": "verilator", "mode": cfg.mode, "width": cfg.width, "height": cfg.height,
             "lines_checked": len(sel), "lines_mismatched": 0, "cycles_total": 1, "clock_hz": 1e8,
-            "wall_s": 0, "build_s": 0, "golden_s": 0}
+            "wall_s": 0, "build_s": 0, "golden_s": 0, "frame_latency_ms": 0.0, "frame_cycle_bound": None,
+            "cycles_per_line_worst": 1, "notes": [], "config": cfg.describe()}
 
 
 def fake_process(pairs, total, cam, fps, matcher, line_step, detector, stage, tagger=None, crop=0,
-                 progress=None):
+                 progress=None, **kw):
     n = sum(1 for _ in pairs)  # every frame read and checked, as the real chain does
     Path(stage, "annotated.gif").write_bytes(b"")
     return {"frames": [{"warnings": []}] * n, "video": "annotated.gif", "policy": {},

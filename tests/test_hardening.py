@@ -84,7 +84,7 @@ def test_ctrl_c_during_start_up_prints_no_traceback():
     """SIGINT at several moments of the start-up (the imports take a second or more): never a
     traceback, exit 130 (0 if the command had already finished)."""
     codes = []
-    for delay in (0.3, 0.6, 1.0):
+    for delay in (0.15, 0.2, 0.3, 0.6, 1.0):
         p = subprocess.Popen([EXE, "match", "--list-modes"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                              text=True, env=QUIET)
         time.sleep(delay)

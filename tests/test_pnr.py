@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 
 from golden.config import preset
-from golden.io import InputError
 from sim import pnr
+from sim.pnr import InputError
 
 CFG = preset("segment")
 SCRIPT = Path(__file__).resolve().parent.parent / "scripts" / "pnr.py"

@@ -160,7 +160,7 @@ def test_impossible_parameters(frames, tmp_path, capsys, opts, fragment):
 
 def test_input_modes_are_exclusive(frames, tmp_path, capsys):
     refused(["warn", "--scene", "bin", "--left", str(frames / "left")], capsys, tmp_path / "o",
-            "give --left and --right, or --scene NAME, or --evaluate")
+            "give --left and --right, or --asl FOLDER, or --scene NAME, or --evaluate")
     refused(["warn", "--scene", "garden"], capsys, tmp_path / "o", "--scene 'garden': choose one of")
     refused(["warn", "--scene", "bin", "--size", "150x100"], capsys, tmp_path / "o", "multiple of 20")
 
