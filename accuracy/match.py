@@ -20,13 +20,18 @@ from .anchors import ANCHORS, run_anchor
 from .metrics import metrics
 from .pictures import colorize, grey_panel, strip, write_png
 
-__all__ = ["match_pair", "stats", "range_note"]
+__all__ = ["match_pair", "stats", "range_note", "input_notes"]
 
 
 def stats(values) -> dict:
     """min, median, max and mean of per-line counts."""
     v = np.asarray(values)
     return {"min": int(v.min()), "median": float(np.median(v)), "max": int(v.max()), "mean": float(v.mean())}
+
+
+def input_notes(info: dict) -> list[str]:
+    """What was done to the input before matching (rectified, resized, padded), one line each."""
+    return [info[k] for k in ("rectified", "resized", "padded") if k in info]
 
 
 def range_note(disparity: np.ndarray, cfg: Config, share: float = 0.03) -> str | None:
@@ -62,7 +67,7 @@ def match_pair(l_img, r_img, truth, cfg: Config, seed: int, sel: range, stage: s
     np.save(os.path.join(stage, "disparity.npy"), disp)
     write_png(os.path.join(stage, "disparity.png"), colorize(disp, cfg.disp_max))
     pix = res.per_line("evaluations") * cfg.width
-    notes = [info[k] for k in ("rectified", "resized", "padded") if k in info]
+    notes = input_notes(info)
     note = range_note(disp[np.array(sel)], cfg)
     if note:
         notes.append(note)

@@ -178,9 +178,6 @@ class Inputs:
         self.left, self.right, self.truth, self.cfg = left, right, truth, cfg
         self.image_width, self.info = image_width, info
 
-    def notes(self) -> list[str]:
-        return [self.info[k] for k in ("rectified", "resized", "padded") if k in self.info]
-
 
 def load_inputs(left: str | None, right: str | None, gt: str | None, resolved, resize=None,
                 calib=None) -> Inputs:

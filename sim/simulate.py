@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-from accuracy.match import range_note
+from accuracy.match import input_notes, range_note
 from accuracy.metrics import metrics
 from accuracy.pictures import colorize, grey_panel, strip, write_png
 from golden.config import Config
@@ -79,7 +79,7 @@ def simulate_pair(l_img, r_img, truth, info: dict, cfg: Config, sel: range, seed
     rtl, shown_left = rtl[:, :w], l_img[:, :w]
     golden_map = golden.disparity[:, :w]
     truth = None if truth is None else truth[:, :w]
-    notes = [info[k] for k in ("rectified", "resized", "padded") if k in info]
+    notes = input_notes(info)
     note = range_note(rtl[np.array(done, dtype=np.int64)], cfg) if done else None
     if note:
         notes.append(note)
