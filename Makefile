@@ -29,7 +29,7 @@ SYNTH_OPTS ?=
 # The configuration options every command takes: MODE=, CONFIG=FILE.toml and SET="key=value key=value".
 CFG_ARGS = $(if $(MODE),--mode $(MODE)) $(if $(CONFIG),--config "$(CONFIG)") $(foreach s,$(SET),--set $(s))
 
-.PHONY: install test test-all lint evaluate throughput demo sim sim-icarus soak warn-soak bench-warner verilog ise synth pnr config clean
+.PHONY: install test test-all test-pnr lint evaluate throughput demo sim sim-icarus soak warn-soak bench-warner verilog ise synth pnr config clean
 
 install: $(STAMP)
 
@@ -38,8 +38,14 @@ $(STAMP): pyproject.toml scripts/install.sh
 	@touch $(STAMP)
 
 # The default suite: golden model, RTL blocks on Verilator and Icarus, lint, short co-simulations.
+# Its Verilator models compile without C++ optimisation (sim.hdl.SimSettings.cxx_opt): a fresh clone
+# builds some thirty of them, and none runs more than a few thousand lines' cycles.
 test: $(STAMP)
-	$(BIN)/pytest -n $(JOBS) -m "not slow" $(PYTEST_ARGS)
+	SEEING_EYE_CXX_OPT=-O0 $(BIN)/pytest -n $(JOBS) -m "not slow and not pnr" $(PYTEST_ARGS)
+
+# Place and route of a small block with the YoWASP tools (their first run compiles them).
+test-pnr: $(STAMP)
+	$(BIN)/pytest -n $(JOBS) -m pnr $(PYTEST_ARGS)
 
 # Every test, including the slow ones (20-line engines and a paper line on Icarus, ~30 min).
 test-all: $(STAMP)

@@ -59,6 +59,7 @@ def _without_spaces(folder: Path) -> Path:
 MODELS = _without_spaces(BUILD / "models")
 RUNS = _without_spaces(BUILD / "runs")
 SIMULATORS = ("verilator", "icarus")
+CXX_OPTS = ("-Os", "-O0", "-O1", "-O2")
 #: the executable each simulator needs on PATH
 SIMULATOR_EXE = {"verilator": "verilator", "icarus": "iverilog"}
 TIMESCALE = ("1ns", "1ps")
@@ -171,6 +172,13 @@ class SimSettings:
     ``--public-flat-rw`` (every signal visible to Python, 3.6x slower on the full top level); a
     testbench that needs a few signals marks them ``/*verilator public_flat_rw*/`` in its Verilog.
 
+    ``cxx_opt`` is the C++ optimisation of a Verilator model (``OPT_FAST``, ``OPT_SLOW`` and
+    ``OPT_GLOBAL`` of Verilator's ``verilated.mk``); ``None`` follows ``SEEING_EYE_CXX_OPT`` in the
+    environment, else ``-Os`` (Verilator's default), for long runs such as ``make sim``. ``make test``
+    sets ``-O0``: its models run a few thousand lines' cycles at most, and a fresh clone builds some
+    thirty of them. Measured on the segment engine harness (one test, 2-core machine under load):
+    -O0 1 min 53 s of CPU in all (run 83 s wall), -Os 3 min 21 s (run 28 s wall).
+
     ``random_init=True`` starts the design from a random state: the initial values of its registers
     are removed from the Amaranth Verilog (:func:`strip_initial_values`), so Icarus starts every
     register at X and Verilator (built with ``--x-assign unique --x-initial unique``) at random
@@ -186,6 +194,7 @@ class SimSettings:
     build_args: tuple = ()
     public_all: bool = True
     random_init: bool = False
+    cxx_opt: str | None = None
 
     def __post_init__(self):
         if self.simulator not in SIMULATORS:
@@ -195,6 +204,15 @@ class SimSettings:
         object.__setattr__(self, "plusargs", tuple(self.plusargs))
         object.__setattr__(self, "build_args", tuple(self.build_args))
         object.__setattr__(self, "waves", waves_requested() if self.waves is None else bool(self.waves))
+        if self.cxx_opt is None:
+            object.__setattr__(self, "cxx_opt", os.environ.get("SEEING_EYE_CXX_OPT", "") or "-Os")
+        if self.cxx_opt not in CXX_OPTS:
+            raise ValueError(f"C++ optimisation {self.cxx_opt!r} (cxx_opt, SEEING_EYE_CXX_OPT): "
+                             f"choose one of {', '.join(CXX_OPTS)}")
+
+    def make_flags(self) -> str:
+        """The make variables of a Verilator model's C++ build (its optimisation level)."""
+        return " ".join(f"{name}={self.cxx_opt}" for name in ("OPT_FAST", "OPT_SLOW", "OPT_GLOBAL"))
 
     def verilator_args(self) -> list:
         """The arguments given to Verilator's build (waveform tracing, lint waivers, ``build_args``)."""
@@ -369,7 +387,7 @@ def model_key(settings: SimSettings, files) -> str:
     meta = dict(simulator=settings.simulator, toplevel=settings.toplevel, parameters=settings.parameters,
                 args=settings.verilator_args() if settings.simulator == "verilator" else [],
                 waves=settings.waves, public_all=settings.public_all, timescale=TIMESCALE,
-                random_init=settings.random_init,
+                random_init=settings.random_init, cxx_opt=settings.cxx_opt,
                 versions=_versions())
     h.update(json.dumps(meta, sort_keys=True, default=str).encode())
     for name, text in files:
@@ -400,9 +418,12 @@ def build(settings: SimSettings, component=None, sources=()) -> Model:
         args = settings.verilator_args() if settings.simulator == "verilator" else []
         t0 = time.perf_counter()
         try:
-            _runner(settings).build(sources=paths, hdl_toplevel=settings.toplevel, build_dir=tmp, always=True,
-                                    timescale=TIMESCALE, waves=settings.waves, build_args=args,
-                                    parameters=dict(settings.parameters), log_file=tmp / "build.log")
+            overlay = ({"MAKEFLAGS": f"{tool_env()['MAKEFLAGS']} {settings.make_flags()}".strip()}
+                       if settings.simulator == "verilator" else {})
+            _runner(settings, overlay).build(sources=paths, hdl_toplevel=settings.toplevel, build_dir=tmp,
+                                             always=True, timescale=TIMESCALE, waves=settings.waves,
+                                             build_args=args, parameters=dict(settings.parameters),
+                                             log_file=tmp / "build.log")
         except SimulatorMissing:
             raise
         except RuntimeError as exc:

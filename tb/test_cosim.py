@@ -31,11 +31,12 @@ from sim import cosim
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
 # Icarus runs this design at a few hundred cycles per second (a paper line is 47k cycles), so it
-# gets two segment lines here and a paper line in the slow suite
+# gets one segment line here (the seeded lines: tb/test_line_engine.py) and a paper line in the slow
+# suite
 CASES = [
     ("verilator", "segment", "0:480:40"),
     ("verilator", "paper", "0:3:1"),
-    ("icarus", "segment", "0:2:1"),
+    ("icarus", "segment", "0:1:1"),
     pytest.param("icarus", "paper", "1:2:1", marks=pytest.mark.slow),
 ]
 

@@ -364,23 +364,32 @@ def engine_cfg(name: str) -> Config:
 
 
 CASES = [
-    # (simulator, configuration, lines, cocotb tests): 20 real lines per mode and every check on
+    # (simulator, configuration, lines, cocotb tests): real lines of each mode and every check on
     # Verilator; Icarus, a few hundred cycles per second on the full engine, runs every check on the
     # small configuration and an early stop here, and 20 full-size lines per mode in the slow suite
-    # (test_line_engine_icarus_20)
-    ("verilator", "paper", list(range(10, 480, 24)), None),
-    ("verilator", "segment", list(range(200, 220)), None),
+    # (test_line_engine_icarus_20). The default suite keeps each case to a few lines (make test's
+    # 8-minute budget); the slow suite runs 20 lines per mode on Verilator as well (SLOW_CASES).
+    ("verilator", "paper", list(range(10, 480, 96)), None),
+    ("verilator", "segment", list(range(200, 210)), None),
     ("verilator", "stop-small", [25, 75], None),
-    ("icarus", "paper-small", [40, 80], "check_real_lines"),  # the other checks: segment-small
-    ("icarus", "segment-small", [60, 61, 62], None),
+    ("icarus", "paper-small", [40], "check_real_lines"),  # the other checks: segment-small
+    ("icarus", "segment-small", [60, 61], None),
     ("icarus", "stop-small", [25], "check_real_lines"),
     # other configurations (issue 14): real lines, every citizen's cost and the disparity bit-exact
-    ("verilator", "paper-s16-l8-range", [60, 240, 420], "check_real_lines"),
+    ("verilator", "paper-s16-l8-range", [240], "check_real_lines"),
     ("icarus", "segment-wide-160", [50, 51], "check_real_lines"),
 ]
+SLOW_CASES = [
+    ("verilator", "paper", list(range(10, 480, 24)), None),
+    ("verilator", "segment", list(range(200, 220)), None),
+    ("icarus", "paper-small", [40, 80], "check_real_lines"),
+    ("verilator", "paper-s16-l8-range", [60, 240, 420], "check_real_lines"),
+]
+CASES += [pytest.param(*c, marks=pytest.mark.slow, id=f"{c[1]}-{c[0]}-long") for c in SLOW_CASES]
 
 
-@pytest.mark.parametrize("sim,cfg_name,lines,tests", CASES, ids=[f"{c[1]}-{c[0]}" for c in CASES])
+@pytest.mark.parametrize("sim,cfg_name,lines,tests", CASES,
+                         ids=[c.id if hasattr(c, "id") else f"{c[1]}-{c[0]}" for c in CASES])
 def test_line_engine(sim, cfg_name, lines, tests, request, tmp_path):
     cfg = engine_cfg(cfg_name)
     stats = tmp_path / "stats.json"

@@ -18,6 +18,8 @@ CFG = preset("segment")
 SCRIPT = Path(__file__).resolve().parent.parent / "scripts" / "pnr.py"
 
 
+# The tests that run the YoWASP tools are marked ``pnr`` and run by ``make test-pnr`` (and CI), not
+# by ``make test``: on a fresh clone the tools' first run compiles them, several CPU minutes.
 @pytest.fixture(scope="module")
 def smoother(tmp_path_factory):
     out = tmp_path_factory.mktemp("pnr_smoother")
@@ -27,6 +29,7 @@ def smoother(tmp_path_factory):
     return out, report, messages
 
 
+@pytest.mark.pnr
 def test_block_is_placed_routed_and_packed(smoother):
     out, rep, messages = smoother
     assert (out / "seeing_eye.bit").stat().st_size > 100_000   # an ECP5-85F bitstream, not a stub
@@ -39,6 +42,7 @@ def test_block_is_placed_routed_and_packed(smoother):
     assert all(rep["tools"].values())
 
 
+@pytest.mark.pnr
 def test_block_utilisation(smoother):
     _, rep, _ = smoother
     u = rep["utilisation"]
@@ -57,6 +61,7 @@ def test_block_utilisation(smoother):
     assert rep["cells"]["TRELLIS_FF"] == u["FF"]["used"] and rep["cells"]["DP16KD"] == 1
 
 
+@pytest.mark.pnr
 def test_block_timing(smoother):
     _, rep, _ = smoother
     assert len(rep["fmax"]) == 1
@@ -73,6 +78,7 @@ def test_block_timing(smoother):
     assert cp["blocks"] == ["block"]     # BlockPins names the block's instance "block"
 
 
+@pytest.mark.pnr
 def test_missed_constraint_raises_after_writing_the_report(tmp_path):
     with pytest.raises(pnr.TimingError, match=r"timing not met after routing: .* < 1000.0 MHz"):
         pnr.place_and_route(CFG, out=tmp_path, block="control", freq_mhz=1000, poll_s=1.0)
