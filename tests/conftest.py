@@ -1,3 +1,5 @@
+import zlib
+
 import numpy as np
 import pytest
 
@@ -22,6 +24,7 @@ def demo_lines(demo):
 
 @pytest.fixture
 def rng(request):
-    seed = abs(hash(request.node.name)) % 2**32
+    # crc32, not hash(): Python salts str hashes per process, which made every run draw other data
+    seed = zlib.crc32(request.node.name.encode())
     print(f"seed {seed}")
     return np.random.default_rng(seed)
