@@ -14,7 +14,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
-__all__ = ["Config", "ConfigError", "MODES", "SEGMENT_GENERATION_CAP", "preset"]
+__all__ = ["Config", "ConfigError", "MODES", "PAPER_ENGINES", "SEGMENT_GENERATION_CAP", "preset"]
 
 
 class ConfigError(ValueError):
@@ -30,6 +30,11 @@ SEGMENT_STEPS = (
     1, 1, 1, 1, 1, 2, 2, 2, 3, 3, 4, 5, 6, 8, 11, 16,
 )
 
+
+#: Line engines of the paper mode (issue 17): the paper's GA runs all 100 generations on real lines
+#: (about 47,300 cycles a line, 4.55 frames per second on one engine at 100 MHz); three engines on
+#: independent lines give the paper's upper figure of 11 fps and more. See ``docs/throughput.md``.
+PAPER_ENGINES = 3
 
 #: Generation cap of the recommended (segment) mode: the largest cap whose frame bound
 #: (:func:`golden.cycles.frame_cycle_bound`) keeps 30 frames per second at 100 MHz with a margin
@@ -79,6 +84,10 @@ class Config:
         ``fitness_depth`` = 11 pipeline cycles (section 3.3), ``lanes`` pixels evaluated per
         fitness cycle (default one segment, 20), ``fifo_depth`` random bytes (at least 8000,
         "approximately 8000" in section 3.3; 8192 is the power of two that holds it).
+        ``engines`` line engines in the Top (issue 17; default 1, the paper preset 3):
+        the matched lines go to them in turn, each engine with its own line memories and random
+        FIFO, fed by the host with that line's own stream; every line's result is the same as on
+        one engine. More than one needs independent lines (not ``seed_prev_line``).
 
     Improved GA (``algorithm="segment"``, issue 3)
         ``init_sweep`` evaluates a constant citizen per disparity level (every ``sweep_step``-th)
@@ -135,6 +144,9 @@ class Config:
     seed_lag: int = 1
     steps: tuple = field(default=SEGMENT_STEPS)
     stall_generations: int = 0
+    # issue 17, paper mode at camera rate: line engines side by side in the Top, each on its own
+    # lines (round robin over the matched lines); the results do not depend on it
+    engines: int = 1
 
     def __post_init__(self):
         def check(ok, msg):
@@ -142,7 +154,8 @@ class Config:
                 raise ConfigError(msg)
 
         for name in ("width", "height", "pixel_bits", "spacing", "population", "generations",
-                     "gene_bits", "fitness_depth", "lanes", "fifo_depth", "sweep_step", "seed_lag"):
+                     "gene_bits", "fitness_depth", "lanes", "fifo_depth", "sweep_step", "seed_lag",
+                     "engines"):
             v = getattr(self, name)
             check(isinstance(v, int) and not isinstance(v, bool) and v > 0,
                   f"{name} must be a positive integer, not {v!r}")
@@ -173,6 +186,10 @@ class Config:
         check(0 < self.fifo_almost_empty < self.fifo_depth, "fifo_almost_empty must be 1..fifo_depth-1")
         check(len(self.steps) == 32 and all(isinstance(s, int) for s in self.steps),
               "steps must be 32 integers (indexed by Rnd32)")
+        check(self.engines <= 8, f"at most 8 line engines, not {self.engines}")
+        check(self.engines == 1 or (self.algorithm == "paper" or not self.seed_prev_line),
+              f"{self.engines} line engines need independent lines: the segment GA seeds each line "
+              "from the one before (seed_prev_line), so it runs on one engine")
         check(self.mode in MODES or self.mode == "custom",
               f"unknown mode {self.mode!r}; modes are {', '.join(MODES)}")
 
@@ -263,7 +280,7 @@ class Config:
 
 #: Named modes, the paper's first and the recommended one second.
 MODES = {
-    "paper": dict(),
+    "paper": dict(engines=PAPER_ENGINES),
     "segment": dict(algorithm="segment", init_sweep=True, seed_prev_line=True, stall_generations=4,
                     generations=SEGMENT_GENERATION_CAP),
 }

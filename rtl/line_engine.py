@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import enum
 
-from amaranth.hdl import Array, Const, Module, Mux, Signal, signed, unsigned
+from amaranth.hdl import Array, Const, Module, Mux, Signal, Value, signed, unsigned
 from amaranth.lib import data, stream, wiring
 from amaranth.lib.wiring import In, Out
 
@@ -30,7 +30,27 @@ from .rng import RandomSource
 from .segment_ga import SegmentGA
 from .smoother import pixel_layout
 
-__all__ = ["disparity_layout", "OutStep", "LineEngine"]
+__all__ = ["times_const", "disparity_layout", "OutStep", "LineEngine"]
+
+
+def times_const(x: Value, k: int) -> Value:
+    """``x * k`` for a constant ``k >= 0`` as shifts and adds of ``x`` (the canonical signed digits
+    of ``k``), exact at full width, so that Yosys needs no DSP48 for it (issue 17: the output
+    stage's 15 constant products were 15 of the engine's 35 DSP48s)."""
+    terms, s = [], 0
+    while k:
+        if k & 1:
+            digit = 2 - (k & 3)  # +1 or -1
+            terms.append((x << s) if digit > 0 else -(x << s))
+            k -= digit
+        k >>= 1
+        s += 1
+    if not terms:
+        return Const(0)
+    out = terms[0]
+    for t in terms[1:]:
+        out = out + t
+    return out
 
 
 def disparity_layout(cfg: Config) -> data.ArrayLayout:
@@ -105,7 +125,8 @@ class LineEngine(wiring.Component):
     their contents, which no line reads before writing.
     """
 
-    def __init__(self, cfg: Config, *, tag_bits: int = 4, banks: int = 1, camera_order: bool = False):
+    def __init__(self, cfg: Config, *, tag_bits: int = 4, banks: int = 1, camera_order: bool = False,
+                 out_hold: bool = False):
         if cfg.algorithm == "segment" and cfg.seed_prev_line and cfg.seed_lag != 1:
             raise ValueError(f"the engine keeps one previous line; seed_lag must be 1, not {cfg.seed_lag}")
         if cfg.population > (1 << tag_bits):
@@ -114,8 +135,13 @@ class LineEngine(wiring.Component):
         self._cfg = cfg
         self._tag_bits = tag_bits
         self._camera_order = camera_order
+        self._out_hold = out_hold
         px = pixel_layout(cfg)
-        super().__init__({
+        # issue 17 (several engines in the Top): with ``out_hold`` the engine waits in OUT's first
+        # step while ``out_hold`` is high (``out_request`` says it waits), so that engines take
+        # turns on the shared output; without it the ports do not exist and the Verilog is as before
+        hold = {"out_request": Out(1), "out_hold": In(1)} if out_hold else {}
+        super().__init__({**hold,
             "left_pixels": In(strobe(px)),
             "right_pixels": In(strobe(px)),
             "left_written": Out(1),
@@ -204,12 +230,13 @@ class LineEngine(wiring.Component):
         base = Signal(signed(cfg.disparity_bits))
         delta = Signal(signed(cfg.gene_bits + 1))
         sub_q = Signal.like(sub)
-        m.d.sync += [base.eq(g0 * msp), delta.eq(g1 - g0), sub_q.eq(sub)]
+        m.d.sync += [base.eq(times_const(g0, msp)), delta.eq(g1 - g0), sub_q.eq(sub)]
         disp = Signal(disparity_layout(cfg))
         rev = self._camera_order
         for r in range(lanes):
-            rr = sub_q * lanes + r if per_seg > 1 else Const(r)
-            m.d.sync += disp[lanes - 1 - r if rev else r].eq(base + delta * rr)
+            # a lane's offset is a constant when a beat is one segment: shifts and adds, no DSP48
+            prod = delta * (sub_q * lanes + r) if per_seg > 1 else times_const(delta, r)
+            m.d.sync += disp[lanes - 1 - r if rev else r].eq(base + prod)
         first_seg, first_sub = (n - 1, per_seg - 1) if rev else (0, 0)
         step_seg = -1 if rev else 1
         emitting = Signal()
@@ -219,7 +246,12 @@ class LineEngine(wiring.Component):
         with m.If(st.OUT):
             with m.If(d.step == OutStep.ADDRESS):
                 m.d.comb += d.rd_addr.eq(best_idx)
-                m.d.sync += d.step.eq(OutStep.LOAD)
+                if self._out_hold:  # issue 17: wait for the Top's turn on the shared output
+                    m.d.comb += self.out_request.eq(1)
+                    with m.If(~self.out_hold):
+                        m.d.sync += d.step.eq(OutStep.LOAD)
+                else:
+                    m.d.sync += d.step.eq(OutStep.LOAD)
             with m.Elif(d.step == OutStep.LOAD):
                 if paper:  # r_data holds the best citizen of the last evaluation
                     m.d.sync += d.best.eq(bank.r_data)

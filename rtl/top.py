@@ -4,7 +4,7 @@ disparity out. Golden model: :func:`golden.frame.match_frame`."""
 
 from __future__ import annotations
 
-from amaranth.hdl import Module, Mux, Signal, unsigned
+from amaranth.hdl import Array, Cat, Module, Mux, Signal, unsigned
 from amaranth.lib import data, stream, wiring
 from amaranth.lib.wiring import In, Out
 
@@ -14,9 +14,25 @@ from .common import strobe
 from .line_engine import LineEngine, disparity_layout
 from .smoother import Smoother
 
-__all__ = ["camera_layout", "output_layout", "Top"]
+__all__ = ["host_ports", "camera_layout", "output_layout", "Top"]
 
 LINE_BITS = 16
+
+
+def host_ports(cfg: Config) -> dict:
+    """The host's ports of the Top: the random FIFO's write port, its level, and the line whose
+    bytes it wants; with ``cfg.engines`` > 1 (issue 17) each of them an array, element e the
+    engine e's (every engine has its own FIFO, which the host fills with its line's stream)."""
+    ports = {
+        "rnd": In(stream.Signature(unsigned(8))),
+        "rnd_level": Out(range(cfg.fifo_depth + 1)),
+        "rnd_almost_empty": Out(1),
+        "line_start": Out(1),
+        "line_index": Out(LINE_BITS),
+    }
+    if cfg.engines > 1:
+        ports = {name: member.array(cfg.engines) for name, member in ports.items()}
+    return ports
 
 
 def camera_layout(cfg: Config) -> data.StructLayout:
@@ -71,16 +87,14 @@ class Top(wiring.Component):
     def __init__(self, cfg: Config):
         self._cfg = cfg
         cam = camera_layout(cfg)
+        # issue 17: with cfg.engines > 1 the host ports are arrays, one element per engine
+        host = host_ports(cfg)
         super().__init__({
             "cam_left": In(strobe(cam)),
             "cam_right": In(strobe(cam)),
             "line_ready": Out(1),
             "sel_start": In(LINE_BITS), "sel_stop": In(LINE_BITS), "sel_step": In(LINE_BITS),
-            "rnd": In(stream.Signature(unsigned(8))),
-            "rnd_level": Out(range(cfg.fifo_depth + 1)),
-            "rnd_almost_empty": Out(1),
-            "line_start": Out(1),
-            "line_index": Out(LINE_BITS),
+            **host,
             "disp": Out(strobe(output_layout(cfg))),
             "line_done": Out(1),
             "line_cycles": Out(32),
@@ -90,6 +104,8 @@ class Top(wiring.Component):
         })
 
     def elaborate(self, platform):
+        if self._cfg.engines > 1:
+            return self._elaborate_engines()
         m = Module()
         cfg = self._cfg
         m.submodules.smooth_left = sl = Smoother(cfg)
@@ -179,5 +195,142 @@ class Top(wiring.Component):
             self.line_done.eq(eng.done), self.line_cycles.eq(eng.cycles),
             self.line_generations.eq(eng.generations), self.line_best_cost.eq(eng.best_cost),
             self.busy.eq(eng.busy),
+        ]
+        return m
+
+    # ---- issue 17: several line engines on independent lines (paper mode) ------------------------
+    def _elaborate_engines(self):
+        """The Top with ``cfg.engines`` line engines: the matched lines go to the engines in turn
+        (the k-th matched line of the frame to engine k mod E), each into that engine's own pair of
+        double-buffered line memories; every engine starts its oldest complete line as soon as it
+        is idle and asks the host for that line's random stream on its own ``line_start[e]``,
+        ``line_index[e]`` and ``rnd[e]``; the engines take turns on ``disp`` (the lowest waiting
+        engine first, one line's beats at a time), so lines may leave out of order, each beat
+        naming its line. The cameras wait (``line_ready``) for a free pair of the engine the next
+        matched line goes to. A line's result does not depend on its engine (each line has its own
+        random stream), so the frame is the one engine's, bit for bit."""
+        m = Module()
+        cfg = self._cfg
+        n_eng = cfg.engines
+        beats_per_line = cfg.width // cfg.lanes
+        m.submodules.smooth_left = sl = Smoother(cfg)
+        m.submodules.smooth_right = sr = Smoother(cfg)
+        engs = []
+        for e in range(n_eng):
+            m.submodules[f"engine{e}"] = eng = LineEngine(cfg, banks=2, camera_order=True, out_hold=True)
+            engs.append(eng)
+            wiring.connect(m, wiring.flipped(self.rnd[e]), eng.rnd)
+            m.d.comb += [self.rnd_level[e].eq(eng.rnd_level), self.rnd_almost_empty[e].eq(eng.rnd_almost_empty),
+                         eng.seeded.eq(0)]  # independent lines: no seed (Config refuses seed_prev_line)
+        for cam, smoother in ((self.cam_left, sl), (self.cam_right, sr)):
+            m.d.comb += [smoother.i.valid.eq(cam.valid), smoother.i.payload.pixel.eq(cam.payload.pixel),
+                         smoother.i.payload.first.eq(cam.payload.first),
+                         smoother.i.payload.last.eq(cam.payload.last)]
+
+        def next_engine(e):
+            return Mux(e == n_eng - 1, 0, e + 1)
+
+        # ---- line numbers and the selection, as in the one-engine Top ---------------------------
+        cam = self.cam_left
+        new_line = cam.valid & cam.payload.first
+        frame = cam.payload.frame
+        count = Signal(LINE_BITS)
+        next_sel = Signal(LINE_BITS)
+        stop, step = Signal(LINE_BITS), Signal(LINE_BITS)
+        idx = Signal(LINE_BITS)
+        want = Signal(LINE_BITS)
+        hit = Signal()
+        m.d.comb += [idx.eq(Mux(frame, 0, count + 1)), want.eq(Mux(frame, self.sel_start, next_sel)),
+                     hit.eq((idx == want) & (idx < Mux(frame, self.sel_stop, stop)))]
+        push = Signal()
+        with m.If(new_line):
+            m.d.sync += [count.eq(idx), next_sel.eq(Mux(hit, want + Mux(frame, self.sel_step, step), want))]
+            with m.If(frame):
+                m.d.sync += [stop.eq(self.sel_stop), step.eq(self.sel_step)]
+            m.d.comb += push.eq(hit)
+
+        # the engine the next matched line goes to (camera side); the cameras wait for its free pair
+        tgt = Signal(range(n_eng))
+        with m.If(push):
+            m.d.sync += tgt.eq(next_engine(tgt))
+        m.d.comb += self.line_ready.eq(Array(eng.line_ready for eng in engs)[tgt])
+
+        # the smoothers' output line goes to the engine of the oldest queued selection; the matched
+        # lines leave the smoothers in the order they came in, so a second pointer follows the first
+        out_first = sl.o.valid & sl.o.payload.first
+        sel_q = Signal(2)
+        sel_n = Signal(range(3))
+        keep = Signal()
+        keep_now = Mux(out_first, sel_q[0], keep)
+        wr_ptr = Signal(range(n_eng))  # the engine of the next kept line (smoother side)
+        wr_eng = Signal(range(n_eng))  # the engine of the line leaving the smoothers
+        wr_now = Mux(out_first, wr_ptr, wr_eng)
+        with m.If(out_first):
+            m.d.sync += keep.eq(sel_q[0])
+            with m.If(sel_q[0]):
+                m.d.sync += [wr_eng.eq(wr_ptr), wr_ptr.eq(next_engine(wr_ptr))]
+        for e, eng in enumerate(engs):
+            mine = keep_now & (wr_now == e)
+            m.d.comb += [eng.left_pixels.valid.eq(sl.o.valid & mine), eng.left_pixels.payload.eq(sl.o.payload),
+                         eng.right_pixels.valid.eq(sr.o.valid & mine), eng.right_pixels.payload.eq(sr.o.payload)]
+        shifted, n_after = Signal(2), Signal(range(3))
+        m.d.comb += [shifted.eq(Mux(out_first, sel_q >> 1, sel_q)),
+                     n_after.eq(Mux(out_first, sel_n - 1, sel_n))]
+        with m.If(new_line):
+            m.d.sync += [sel_q.eq(shifted | Mux(hit, Mux(n_after == 0, 1, 2), 0)), sel_n.eq(n_after + 1)]
+        with m.Elif(out_first):
+            m.d.sync += [sel_q.eq(shifted), sel_n.eq(n_after)]
+
+        # ---- per engine: the queue of its lines, the start, the host's line ---------------------
+        eng_line = []   # the line each engine matches (for its output beats)
+        for e, eng in enumerate(engs):
+            q_line = [Signal(LINE_BITS, name=f"e{e}_q_line{k}") for k in range(3)]
+            q_n = Signal(range(4), name=f"e{e}_q_n")
+            e_push = push & (tgt == e)
+            start = Signal(name=f"e{e}_start")
+            m.d.comb += [start.eq(~eng.busy & (eng.lines_waiting != 0) & (q_n != 0)), eng.start.eq(start),
+                         self.line_start[e].eq(start), self.line_index[e].eq(q_line[0])]
+            for k in range(3):
+                nxt_line = q_line[k + 1] if k < 2 else q_line[k]
+                slot = Mux(start, q_n - 1, q_n)
+                with m.If(e_push & (slot == k)):
+                    m.d.sync += q_line[k].eq(idx)
+                with m.Elif(start):
+                    m.d.sync += q_line[k].eq(nxt_line)
+            m.d.sync += q_n.eq(q_n + e_push - start)
+            line = Signal(LINE_BITS, name=f"e{e}_line")
+            with m.If(start):
+                m.d.sync += line.eq(q_line[0])
+            eng_line.append(line)
+
+        # ---- out: one engine at a time, the lowest waiting one first ------------------------------
+        out_busy = Signal()
+        owner = Signal(range(n_eng))
+        grant = Signal(range(n_eng))
+        requests = Signal(n_eng)
+        m.d.comb += requests.eq(Cat(eng.out_request for eng in engs))
+        for e in reversed(range(n_eng)):
+            with m.If(requests[e]):
+                m.d.comb += grant.eq(e)
+        give = ~out_busy & (requests != 0)
+        for e, eng in enumerate(engs):
+            m.d.comb += eng.out_hold.eq(~(give & (grant == e)))
+        beat = Signal(range(beats_per_line))
+        done = Array(eng.done for eng in engs)[owner] & out_busy
+        with m.If(give):
+            m.d.sync += [out_busy.eq(1), owner.eq(grant), beat.eq(0)]
+        with m.Elif(done):
+            m.d.sync += out_busy.eq(0)
+        valid = Array(eng.disp.valid for eng in engs)[owner] & out_busy
+        with m.If(valid):
+            m.d.sync += beat.eq(beat + 1)
+        pick = Array(engs)[owner]
+        m.d.comb += [
+            self.disp.valid.eq(valid), self.disp.payload.pixels.eq(pick.disp.payload),
+            self.disp.payload.line.eq(Array(eng_line)[owner]), self.disp.payload.beat.eq(beat),
+            self.disp.payload.last.eq(beat == beats_per_line - 1),
+            self.line_done.eq(done), self.line_cycles.eq(pick.cycles),
+            self.line_generations.eq(pick.generations), self.line_best_cost.eq(pick.best_cost),
+            self.busy.eq(Cat(eng.busy for eng in engs).any()),
         ]
         return m

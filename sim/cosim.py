@@ -1,7 +1,8 @@
 """Full-frame co-simulation of the top level against the golden model (``seeing-eye sim``).
 
 Flow: the stereo pair (camera pixels, 8-bit grey) is written as hex files; the top level and the
-host's random generator are elaborated to Verilog beside the hand-written harness
+host's random generator (one per line engine, :class:`sim.host_model.HostedTop`) are elaborated to
+Verilog beside the hand-written harness
 ``sim/verilog/cosim_tb.v``; the harness runs one frame under cocotb (Verilator or Icarus) or under
 Verilator's own C++ main (``native``), and writes every disparity beat and every line's statistics
 to a text file; the record is parsed and each line compared with :func:`golden.frame.match_frame`.
@@ -20,10 +21,10 @@ import numpy as np
 
 from golden.config import Config
 from golden.frame import match_frame
-from rtl.top import Top, output_layout
+from rtl.top import output_layout
 
 from .hdl import LINT_WAIVERS, ROOT, SimSettings, SimulatorMissing, build, tool_env, write_verilog
-from .host_model import HostRandom
+from .host_model import HostedTop
 
 __all__ = ["CosimRecord", "prepare", "run", "parse", "check"]
 
@@ -52,9 +53,9 @@ def prepare(cfg: Config, left: np.ndarray, right: np.ndarray, workdir: Path) -> 
     workdir.mkdir(parents=True, exist_ok=True)
     for name, img in (("left", left), ("right", right)):
         (workdir / f"{name}.hex").write_text("\n".join(f"{v:02x}" for v in img.reshape(-1)) + "\n")
-    top = write_verilog(Top(cfg), "seeing_eye_top", workdir)
-    host = write_verilog(HostRandom(), "host_random", workdir)
-    return [top, host, HARNESS]
+    # the Top with one host generator per line engine (issue 17), as one module
+    dut = write_verilog(HostedTop(cfg), "seeing_eye_cosim", workdir)
+    return [dut, HARNESS]
 
 
 def plusargs(workdir: Path, seed: int, sel: range) -> list:

@@ -12,7 +12,9 @@ from amaranth.hdl import Module, Mux, Signal, unsigned
 from amaranth.lib import stream, wiring
 from amaranth.lib.wiring import In, Out
 
-__all__ = ["HostRandom"]
+from rtl.top import Top
+
+__all__ = ["HostRandom", "HostedTop"]
 
 M32 = 0xFFFFFFFF
 
@@ -68,4 +70,46 @@ class HostRandom(wiring.Component):
                 m.d.sync += word.eq(_xorshift(word))
         with m.Elif(wait != 0):
             m.d.sync += wait.eq(wait - 1)
+        return m
+
+
+class HostedTop(wiring.Component):
+    """The co-simulation's design under test: :class:`rtl.top.Top` with the host's generator for each
+    of its ``cfg.engines`` line engines (one :class:`HostRandom` per random FIFO, issue 17), so that
+    the harness ``sim/verilog/cosim_tb.v`` sees the same ports for any number of engines.
+
+    Ports: the Top's camera, selection and output ports as they are; ``seed`` (the frame seed) and
+    ``host_enable`` (low: the host holds its bytes back) for the generators.
+    """
+
+    def __init__(self, cfg):
+        self._cfg = cfg
+        self._top = top = Top(cfg)
+        sig = top.signature.members
+        keep = ("cam_left", "cam_right", "line_ready", "sel_start", "sel_stop", "sel_step", "disp",
+                "line_done", "line_cycles", "line_generations", "line_best_cost", "busy")
+        super().__init__({"seed": In(32), "host_enable": In(1), **{name: sig[name] for name in keep}})
+        self._keep = keep
+
+    def elaborate(self, platform):
+        m = Module()
+        cfg = self._cfg
+        m.submodules.top = top = self._top
+        for name in self._keep:
+            ours, theirs = getattr(self, name), getattr(top, name)
+            if name in ("cam_left", "cam_right"):
+                wiring.connect(m, wiring.flipped(ours), theirs)
+            elif name == "disp":
+                wiring.connect(m, theirs, wiring.flipped(ours))
+            elif self.signature.members[name].flow == In:
+                m.d.comb += theirs.eq(ours)
+            else:
+                m.d.comb += ours.eq(theirs)
+        for e in range(cfg.engines):
+            one = cfg.engines == 1
+            m.submodules[f"host{e}"] = host = HostRandom()
+            wiring.connect(m, host.o, top.rnd if one else top.rnd[e])
+            m.d.comb += [host.seed.eq(self.seed), host.enable.eq(self.host_enable), host.gap.eq(0),
+                         host.go.eq(top.line_start if one else top.line_start[e]),
+                         host.line.eq(top.line_index if one else top.line_index[e])]
         return m

@@ -101,34 +101,22 @@ module cosim_tb #(parameter WIDTH = 640, parameter HEIGHT = 480, parameter DISP_
         end
     end
 
-    // ---- the design ----
-    wire        rnd_valid, rnd_ready;
-    wire [7:0]  rnd_payload;
-    wire        line_start, line_done, disp_valid, busy, rnd_almost_empty;
-    wire [15:0] line_index;
+    // ---- the design: the top level with the host's generator of each line engine ----
+    wire        line_done, disp_valid, busy;
     wire [PAYLOAD_BITS-1:0] disp_payload;
     wire [31:0] line_cycles;
     wire [GEN_BITS-1:0]   line_generations;
     wire [COST_BITS-1:0]  line_best_cost;
-    wire [LEVEL_BITS-1:0] rnd_level;
-    seeing_eye_top dut (
+    seeing_eye_cosim dut (
         .clk(clk), .rst(rst),
+        .seed(seed[31:0]), .host_enable(host_enable),
         .cam_left__valid(pix_valid), .cam_left__payload(left_payload),
         .cam_right__valid(pix_valid), .cam_right__payload(right_payload),
         .line_ready(line_ready),
         .sel_start(sel_start[15:0]), .sel_stop(sel_stop[15:0]), .sel_step(sel_step[15:0]),
-        .rnd__valid(rnd_valid), .rnd__ready(rnd_ready), .rnd__payload(rnd_payload),
-        .rnd_level(rnd_level), .rnd_almost_empty(rnd_almost_empty),
-        .line_start(line_start), .line_index(line_index),
         .disp__valid(disp_valid), .disp__payload(disp_payload),
         .line_done(line_done), .line_cycles(line_cycles), .line_generations(line_generations),
         .line_best_cost(line_best_cost), .busy(busy)
-    );
-    wire [31:0] written;
-    host_random host (
-        .clk(clk), .rst(rst), .seed(seed[31:0]), .line(line_index), .go(line_start), .gap(8'd0),
-        .enable(host_enable), .o__valid(rnd_valid), .o__ready(rnd_ready), .o__payload(rnd_payload),
-        .written(written)
     );
 
     // ---- the record ----
