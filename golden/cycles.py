@@ -78,7 +78,8 @@ def active_genes(cfg: Config, g: int) -> int:
 
 def has_model(cfg: Config) -> bool:
     """The cycle model covers ``cfg``: the segment GA with the initial sweep."""
-    return cfg.algorithm == "segment" and cfg.init_sweep
+    # one line engine: several (issue 17, paper mode) share the cameras and the output
+    return cfg.algorithm == "segment" and cfg.init_sweep and cfg.engines == 1
 
 
 def _check_segment(cfg: Config) -> None:

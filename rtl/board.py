@@ -29,7 +29,10 @@ from golden.config import Config
 
 from .common import strobe
 from .line_engine import disparity_layout
-from .top import LINE_BITS, Top, camera_layout, output_layout
+from .top import LINE_BITS, Top, camera_layout, host_ports, output_layout
+
+#: The Top's host ports the board brings out (``rnd_level`` stays inside).
+HOST_PORTS = ("rnd", "rnd_almost_empty", "line_start", "line_index")
 
 __all__ = ["WORD_BITS", "SEL_BITS", "packet_layout", "packet_words", "sel_reset", "LineSerialiser",
            "SelectRegister", "Board", "FX60Platform", "BoardPins", "PACKAGE_IO", "placeholder_pins"]
@@ -217,10 +220,7 @@ class Board(wiring.Component):
             "cam_left": In(strobe(cam)),
             "cam_right": In(strobe(cam)),
             "line_ready": Out(1),
-            "rnd": In(stream.Signature(unsigned(8))),
-            "rnd_almost_empty": Out(1),
-            "line_start": Out(1),
-            "line_index": Out(LINE_BITS),
+            **{name: host_ports(cfg)[name] for name in HOST_PORTS},
             "sel_shift": In(1),
             "sel_data": In(1),
             "out": Out(stream.Signature(packet_layout())),
@@ -233,11 +233,15 @@ class Board(wiring.Component):
         cfg = self._cfg
         m.submodules.top = top = Top(cfg)
         m.submodules.ser = ser = LineSerialiser(cfg, lines=self._lines)
-        for name in ("cam_left", "cam_right", "rnd"):
+        for name in ("cam_left", "cam_right"):
             wiring.connect(m, wiring.flipped(getattr(self, name)), getattr(top, name))
-        m.d.comb += [self.line_ready.eq(top.line_ready), self.rnd_almost_empty.eq(top.rnd_almost_empty),
-                     self.line_start.eq(top.line_start), self.line_index.eq(top.line_index),
-                     self.busy.eq(top.busy)]
+        for ours, theirs in [(self.rnd, top.rnd)] if cfg.engines == 1 else zip(self.rnd, top.rnd):
+            wiring.connect(m, wiring.flipped(ours), theirs)
+        m.d.comb += [self.line_ready.eq(top.line_ready), self.busy.eq(top.busy)]
+        for name in ("rnd_almost_empty", "line_start", "line_index"):  # arrays with several engines
+            ours, theirs = getattr(self, name), getattr(top, name)
+            pairs = [(ours, theirs)] if cfg.engines == 1 else zip(ours, theirs)
+            m.d.comb += [a.eq(b) for a, b in pairs]
 
         m.submodules.sel = sel = SelectRegister(cfg)
         m.d.comb += [sel.shift.eq(self.sel_shift), sel.data.eq(self.sel_data), top.sel_start.eq(sel.start),
@@ -266,8 +270,20 @@ def _cam(number: int, side: str, cfg_pixel_bits: int) -> Resource:
                     Subsignal("frame", _pins(p + "FRAME", 1, "i")))
 
 
-def _resources(pixel_bits: int) -> list:
-    return [
+def _engine_host(e: int) -> Resource:
+    """The random-FIFO pins of line engine ``e`` >= 1 (issue 17; engine 0's are in ``host``)."""
+    p = f"TBD_E{e}_"
+    return Resource("host_rnd", e,
+                    Subsignal("rnd_data", _pins(p + "RND_D", 8, "i")),
+                    Subsignal("rnd_valid", _pins(p + "RND_VALID", 1, "i")),
+                    Subsignal("rnd_ready", _pins(p + "RND_READY", 1, "o")),
+                    Subsignal("rnd_almost_empty", _pins(p + "RND_AEMPTY", 1, "o")),
+                    Subsignal("line_start", _pins(p + "LINE_START", 1, "o")),
+                    Subsignal("line_index", _pins(p + "LINE_IDX", LINE_BITS, "o")))
+
+
+def _resources(pixel_bits: int, engines: int = 1) -> list:
+    return [*(_engine_host(e) for e in range(1, engines)),
         Resource("clk100", 0, _pins("TBD_CLK100", 1, "i"), Clock(100e6)),
         Resource("rst", 0, _pins("TBD_RST", 1, "i")),
         _cam(0, "L", pixel_bits),
@@ -313,14 +329,14 @@ class FX60Platform(XilinxPlatform):
     connectors = []
 
     def __init__(self, cfg: Config):
-        self.resources = _resources(cfg.pixel_bits)
+        self.resources = _resources(cfg.pixel_bits, cfg.engines)
         super().__init__(toolchain="ISE")
 
 
 def placeholder_pins(cfg: Config) -> list[tuple[str, str, str]]:
     """(placeholder pin, resource.subsignal, direction) of every pin of :class:`FX60Platform`."""
     out = []
-    for res in _resources(cfg.pixel_bits):
+    for res in _resources(cfg.pixel_bits, cfg.engines):
         items = [(res.name, res.ios[0])] if not isinstance(res.ios[0], Subsignal) else \
             [(f"{res.name}{res.number}.{s.name}", s.ios[0]) for s in res.ios]
         for where, pins in items:
@@ -354,14 +370,21 @@ class BoardPins(Elaboratable):
                          cam.payload.first.eq(buf(pins.first, "i", f"cam{k}_first")),
                          cam.payload.last.eq(buf(pins.last, "i", f"cam{k}_last")),
                          cam.payload.frame.eq(buf(pins.frame, "i", f"cam{k}_frame"))]
+        one = self._cfg.engines == 1
+        for e in range(self._cfg.engines):  # issue 17: engine e >= 1 on its own host_rnd pins
+            pins, sfx = (host, "") if e == 0 else (platform.request("host_rnd", e, dir="-"), f"_e{e}")
+            rnd, aempty, start, index = ((b.rnd, b.rnd_almost_empty, b.line_start, b.line_index) if one else
+                                         (b.rnd[e], b.rnd_almost_empty[e], b.line_start[e], b.line_index[e]))
+            m.d.comb += [
+                rnd.payload.eq(buf(pins.rnd_data, "i", "rnd_data" + sfx)),
+                rnd.valid.eq(buf(pins.rnd_valid, "i", "rnd_valid" + sfx)),
+                buf(pins.rnd_ready, "o", "rnd_ready" + sfx).eq(rnd.ready),
+                buf(pins.rnd_almost_empty, "o", "rnd_almost_empty" + sfx).eq(aempty),
+                buf(pins.line_start, "o", "line_start" + sfx).eq(start),
+                buf(pins.line_index, "o", "line_index" + sfx).eq(index),
+            ]
         m.d.comb += [
             buf(platform.request("line_ready", 0, dir="-"), "o", "line_ready").eq(b.line_ready),
-            b.rnd.payload.eq(buf(host.rnd_data, "i", "rnd_data")),
-            b.rnd.valid.eq(buf(host.rnd_valid, "i", "rnd_valid")),
-            buf(host.rnd_ready, "o", "rnd_ready").eq(b.rnd.ready),
-            buf(host.rnd_almost_empty, "o", "rnd_almost_empty").eq(b.rnd_almost_empty),
-            buf(host.line_start, "o", "line_start").eq(b.line_start),
-            buf(host.line_index, "o", "line_index").eq(b.line_index),
             b.sel_shift.eq(buf(host.sel_shift, "i", "sel_shift")),
             b.sel_data.eq(buf(host.sel_data, "i", "sel_data")),
             buf(host.busy, "o", "busy").eq(b.busy),

@@ -220,7 +220,8 @@ class Top(wiring.Component):
             m.submodules[f"engine{e}"] = eng = LineEngine(cfg, banks=2, camera_order=True, out_hold=True)
             engs.append(eng)
             wiring.connect(m, wiring.flipped(self.rnd[e]), eng.rnd)
-            m.d.comb += [self.rnd_level[e].eq(eng.rnd_level), self.rnd_almost_empty[e].eq(eng.rnd_almost_empty),
+            m.d.comb += [self.rnd_level[e].eq(eng.rnd_level),
+                         self.rnd_almost_empty[e].eq(eng.rnd_almost_empty),
                          eng.seeded.eq(0)]  # independent lines: no seed (Config refuses seed_prev_line)
         for cam, smoother in ((self.cam_left, sl), (self.cam_right, sr)):
             m.d.comb += [smoother.i.valid.eq(cam.valid), smoother.i.payload.pixel.eq(cam.payload.pixel),
@@ -271,8 +272,10 @@ class Top(wiring.Component):
                 m.d.sync += [wr_eng.eq(wr_ptr), wr_ptr.eq(next_engine(wr_ptr))]
         for e, eng in enumerate(engs):
             mine = keep_now & (wr_now == e)
-            m.d.comb += [eng.left_pixels.valid.eq(sl.o.valid & mine), eng.left_pixels.payload.eq(sl.o.payload),
-                         eng.right_pixels.valid.eq(sr.o.valid & mine), eng.right_pixels.payload.eq(sr.o.payload)]
+            m.d.comb += [eng.left_pixels.valid.eq(sl.o.valid & mine),
+                         eng.left_pixels.payload.eq(sl.o.payload),
+                         eng.right_pixels.valid.eq(sr.o.valid & mine),
+                         eng.right_pixels.payload.eq(sr.o.payload)]
         shifted, n_after = Signal(2), Signal(range(3))
         m.d.comb += [shifted.eq(Mux(out_first, sel_q >> 1, sel_q)),
                      n_after.eq(Mux(out_first, sel_n - 1, sel_n))]

@@ -9,6 +9,8 @@ from the existing JSON):
 ``bounds``    the cycle model (:mod:`golden.cycles`): line and frame bounds of each configuration;
 ``rtl``       ``seeing-eye sim`` on the demo pair for each mode (Verilator; minutes): the measured
               cycles per frame, worst and median cycles per line, frame latency;
+``resources`` each mode's board resources from ``make synth MODE=mode OUT=build/synth-MODE`` (read,
+              not run), for the table of frames per second per thousand LUT4s;
 ``accuracy``  bad-2 of the golden model on the development set (the demo pair and the Middlebury
               pairs in ``--data``, each resized to 640x480 with INTER_AREA, the ground truth scaled,
               disp_max the 0.99 quantile of its known values, at most 127), with and without the cap
@@ -58,11 +60,23 @@ def bounds() -> dict:
     return out
 
 
-def rtl(build: Path, reuse: bool = False) -> dict:
-    """``seeing-eye sim`` on the demo pair, every mode, Verilator, into ``build/throughput-MODE``
-    (``reuse``: read the report.json a run there left, e.g. ``make sim MODE=... OUT=...``)."""
+#: The paper mode on one line engine, before issue 17's engines (measured on the demo pair by
+#: ``make sim MODE=paper`` and ``make synth MODE=paper`` at commit 823bfb7): the reference row of
+#: the fps-per-LUT4 table.
+PAPER_ONE_ENGINE = {"engines": 1, "cycles_total": 21_992_595, "cycles_median_line": 47_312,
+                    "cycles_worst_line": 48_451, "LUT4": 7_701, "FF": 4_054, "RAMB16": 59, "DSP48": 35,
+                    "source": "commit 823bfb7 (before issue 17), make sim and make synth MODE=paper"}
+
+
+def rtl(build: Path, reuse: bool = False, modes=None, old: dict | None = None) -> dict:
+    """``seeing-eye sim`` on the demo pair, every mode (or those in ``modes``; the others are kept
+    from ``old``), Verilator, into ``build/throughput-MODE`` (``reuse``: read the report.json a run
+    there left, e.g. ``make sim MODE=... OUT=build/throughput-MODE``)."""
     out = {}
     for mode in MODES:
+        if modes is not None and mode not in modes and mode in (old or {}):
+            out[mode] = old[mode]
+            continue
         folder = build / f"throughput-{mode}"
         if reuse and (folder / "report.json").exists():
             rep = json.loads((folder / "report.json").read_text())
@@ -71,7 +85,23 @@ def rtl(build: Path, reuse: bool = False) -> dict:
         out[mode] = {k: rep[k] for k in ("simulator", "cycles_total", "cycles_per_line", "frame_latency_ms",
                                          "lines_mismatched", "fps", "generations_per_line")}
         out[mode]["bound"] = rep.get("frame_cycle_bound")
+        out[mode]["engines"] = preset(mode).engines
         print(f"rtl {mode}: {rep['cycles_total']:,} cycles, {rep['lines_mismatched']} mismatched")
+    return out
+
+
+def resources(build: Path, old: dict | None = None) -> dict:
+    """Each mode's board resources from ``make synth MODE=mode OUT=build/synth-MODE`` (its
+    report.json; a mode without one keeps its entry of ``old``)."""
+    out = dict(old or {})
+    for mode in MODES:
+        path = build / f"synth-{mode}" / "report.json"
+        if not path.exists():
+            continue
+        rep = json.loads(path.read_text())
+        out[mode] = {k: rep[k] for k in ("LUT4", "FF", "RAMB16", "DSP48", "percent", "fits", "tool")}
+        out[mode]["engines"] = preset(mode).engines
+        print(f"resources {mode}: LUT4 {rep['LUT4']:,}, RAMB16 {rep['RAMB16']}, DSP48 {rep['DSP48']}")
     return out
 
 
@@ -177,8 +207,9 @@ def markdown(res: dict) -> str:
                      f"{b['frame_bound']:,} | {b['fps_bound']:.1f} |")
     parts += [
         "",
-        "The paper mode has no cycle model yet: its lines depend on the operators each bad citizen",
-        "draws, and it runs all 100 generations on real lines (out of scope of this table's bound).",
+        "The paper mode has no cycle model: its lines depend on the operators each bad citizen",
+        "draws, and it runs all 100 generations on real lines (out of scope of this table's bound);",
+        "its measured cycles per line are below.",
         "",
         "## Measured on the demo pair (`seeing-eye sim`, Verilator, every line bit-exact)",
         "",
@@ -199,9 +230,8 @@ def markdown(res: dict) -> str:
         "cycles differ from the model. Worst cases through the golden model and the cycle model",
         "(`pytest -m slow tests/test_cycles.py`): a uniform-noise pair runs every line into the cap",
         "(the issue measured 3,990,855 cycles, 25.1 fps, before it) and takes 3,151,079 cycles, 31.7 fps.",
-        "The paper mode is out of this bound: it runs all 100 generations on real lines, 4.55 fps; the",
-        "issue's 11 fps target for it is open.",
     ]
+    parts += paper_section(res)
     acc = res.get("accuracy", {})
     if acc:
         names = [v[0] for v in VARIANTS]
@@ -229,12 +259,71 @@ def markdown(res: dict) -> str:
     return "\n".join(parts) + "\n"
 
 
+def paper_section(res: dict) -> list:
+    """The paper mode on several line engines (issue 17) and the fps per thousand LUT4s."""
+    pap = res.get("rtl", {}).get("paper")
+    parts = []
+    if pap:
+        cpl, e = pap["cycles_per_line"], pap.get("engines", 1)
+        per_engine = -(-preset("paper").height // e)
+        parts += [
+            "",
+            "## The paper mode at camera rate (issue 17)",
+            "",
+            "The paper's GA runs all 100 generations on real lines, and a line is serial work (each",
+            "generation needs the last one's costs, each operator the bank as the operators before it",
+            f"left it), so the paper preset runs **{e} line engines** side by side (`engines` in",
+            "`golden/config.py`): the matched lines go to the engines in turn, each engine with its own",
+            "double-buffered line memories and its own random FIFO, which the host fills with that line's",
+            "own stream (`line_start[e]`, `line_index[e]`, `rnd[e]`); the engines take turns on the output",
+            "(each beat names its line, so lines may leave out of order). Every line is computed exactly as",
+            "on one engine, so the frame is bit for bit the golden model's. Measured (`make sim",
+            f"MODE=paper`, Verilator, the demo pair, {pap['lines_mismatched']} lines mismatched): a line "
+            f"takes {cpl['median']:,.0f} cycles (median; at most {cpl['max']:,}) on its engine, each "
+            f"engine matches {per_engine} of the 480 lines, and the frame takes {pap['cycles_total']:,} "
+            f"cycles: **{CLOCK_HZ / pap['cycles_total']:.2f} fps at 100 MHz** (one engine: "
+            f"{PAPER_ONE_ENGINE['cycles_total']:,} cycles, {CLOCK_HZ / PAPER_ONE_ENGINE['cycles_total']:.2f} "
+            "fps). As a rule of thumb, frame = (480 / engines) x the median line; it holds while the",
+            "cameras (641 cycles a line) are faster than the engines.",
+        ]
+    res_ = res.get("resources", {})
+    rows = [("paper, 1 engine (before issue 17)", PAPER_ONE_ENGINE, PAPER_ONE_ENGINE)]
+    for mode in MODES:
+        if mode in res.get("rtl", {}) and mode in res_:
+            rows.append((f"{mode}, {res_[mode]['engines']} engine{'s' if res_[mode]['engines'] > 1 else ''}",
+                         res["rtl"][mode], res_[mode]))
+    parts += [
+        "",
+        "## Frames per second per thousand LUT4s (demo pair, board resources)",
+        "",
+        "Cycles from `make sim` (Verilator, every line bit-exact), resources of the board from `make synth`",
+        "(Yosys `synth_xilinx -family xc4v`, estimates) of the XC4VFX60 (50,560 LUT4, 232 RAMB16, 128 DSP48;",
+        "every resource must stay at or below 70 %).",
+        "",
+        "| configuration | cycles per frame | fps at 100 MHz | LUT4 | RAMB16 | DSP48 | largest share | "
+        "fps per 1000 LUT4 |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    cap = {"LUT4": 50_560, "RAMB16": 232, "DSP48": 128}
+    for name, r, hw in rows:
+        fps = CLOCK_HZ / r["cycles_total"]
+        share = max(100 * hw[k] / v for k, v in cap.items())
+        parts.append(f"| {name} | {r['cycles_total']:,} | {fps:.2f} | {hw['LUT4']:,} | {hw['RAMB16']} | "
+                     f"{hw['DSP48']} | {share:.1f} % | {1000 * fps / hw['LUT4']:.3f} |")
+    parts += ["", f"The one-engine row: {PAPER_ONE_ENGINE['source']}."]
+    return parts
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(ROOT / "docs"), help="folder of throughput.md/.json (docs)")
-    ap.add_argument("--parts", default="bounds,rtl,accuracy", help="comma-separated: bounds,rtl,accuracy")
+    ap.add_argument("--parts", default="bounds,rtl,resources,accuracy",
+                    help="comma-separated: bounds,rtl,resources,accuracy")
     ap.add_argument("--data", default=str(DATA), help="folder of the Middlebury development pairs")
     ap.add_argument("--build", default=str(ROOT / "build"), help="folder for the co-simulations")
+    ap.add_argument("--modes", default=None,
+                    help="comma-separated modes the rtl part simulates (default all; the others are kept "
+                    "from the JSON)")
     ap.add_argument("--reuse-sim", action="store_true",
                     help="take the rtl part from the report.json of earlier runs in BUILD/throughput-MODE")
     args = ap.parse_args(argv)
@@ -245,7 +334,10 @@ def main(argv=None) -> int:
     if "bounds" in parts:
         res["bounds"] = bounds()
     if "rtl" in parts:
-        res["rtl"] = rtl(Path(args.build), args.reuse_sim)
+        modes = None if args.modes is None else set(args.modes.split(","))
+        res["rtl"] = rtl(Path(args.build), args.reuse_sim, modes, res.get("rtl"))
+    if "resources" in parts:
+        res["resources"] = resources(Path(args.build), res.get("resources"))
     if "accuracy" in parts:
         res["accuracy"] = accuracy(Path(args.data))
     out.mkdir(parents=True, exist_ok=True)

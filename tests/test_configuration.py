@@ -1,14 +1,18 @@
 """Configurations from the command line: preset, TOML file, --set, and their errors."""
 
+from dataclasses import replace
+
 import pytest
 
 from cli.configuration import field_names, resolve, to_toml, work_width
-from golden.config import Config, ConfigError, preset
+from golden.config import PAPER_ENGINES, Config, ConfigError, preset
 
 
 def test_default_is_the_papers():
     r = resolve()
-    assert r.cfg == Config() and r.explicit == frozenset()
+    # the paper's configuration, on the paper preset's line engines (issue 17)
+    assert r.cfg == preset("paper") and r.cfg == replace(Config(), engines=PAPER_ENGINES)
+    assert r.explicit == frozenset()
 
 
 def test_set_over_the_preset():

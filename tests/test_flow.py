@@ -167,7 +167,8 @@ def test_ise_pins_are_named_placeholders_that_fit_the_package(ise):
     ucf = (ise / "seeing_eye.ucf").read_text()
     locs = re.findall(r"LOC=([^;\s]+);", ucf)
     cfg = preset("paper")
-    assert len(locs) == len(placeholder_pins(cfg)) == 79
+    # 79, and the random-FIFO port (28 pins) of each line engine after the first (issue 17)
+    assert len(locs) == len(placeholder_pins(cfg)) == 79 + 28 * (cfg.engines - 1)
     assert len(locs) <= PACKAGE_IO[FX60Platform.package]
     assert len(set(locs)) == len(locs)
     for loc in locs:
@@ -487,20 +488,26 @@ def test_board_pin_count_is_what_the_docs_say():
 
 
 class _BoardBench(Elaboratable):
-    """The board with the host's random generator (sim/host_model.py) on its ``rnd`` port."""
+    """The board with the host's random generator (sim/host_model.py) on its ``rnd`` port, one per
+    line engine (issue 17: the paper preset's engines each have their own)."""
 
     def __init__(self, cfg, seed):
         self.board = Board(cfg, lines=2)
-        self.host = HostRandom()
+        self.hosts = [HostRandom() for _ in range(cfg.engines)]
         self.seed = seed
 
     def elaborate(self, platform):
         m = Module()
-        b, h = self.board, self.host
-        m.submodules.board, m.submodules.host = b, h
-        m.d.comb += [h.seed.eq(self.seed), h.line.eq(b.line_index), h.go.eq(b.line_start), h.gap.eq(0),
-                     h.enable.eq(1), b.rnd.valid.eq(h.o.valid), b.rnd.payload.eq(h.o.payload),
-                     h.o.ready.eq(b.rnd.ready)]
+        b = self.board
+        m.submodules.board = b
+        one = len(self.hosts) == 1
+        for e, h in enumerate(self.hosts):
+            m.submodules[f"host{e}"] = h
+            rnd, index, start = (b.rnd, b.line_index, b.line_start) if one else \
+                (b.rnd[e], b.line_index[e], b.line_start[e])
+            m.d.comb += [h.seed.eq(self.seed), h.line.eq(index), h.go.eq(start), h.gap.eq(0),
+                         h.enable.eq(1), rnd.valid.eq(h.o.valid), rnd.payload.eq(h.o.payload),
+                         h.o.ready.eq(rnd.ready)]
         return m
 
 
@@ -555,10 +562,13 @@ def _check_board_packets(cfg, words, state, golden, sel, max_cycles):
     assert not state["overflow"]
     assert len(words) == n * len(sel), f"{len(words)} words in {state['cycles']} of {max_cycles} cycles"
     gens, costs = golden.per_line("generations"), golden.per_line("cost")
+    packets = [words[j * n:(j + 1) * n] for j in range(len(sel))]
+    # several line engines (issue 17) finish their lines in any order: each packet names its line
+    by_line = {pk[0][0]: pk for pk in packets}
+    assert sorted(by_line) == list(sel) if cfg.engines > 1 else [pk[0][0] for pk in packets] == list(sel)
     for k, y in enumerate(sel):
-        pk = words[k * n:(k + 1) * n]
+        pk = by_line[y]
         assert [w[1] for w in pk] == [1] + [0] * (n - 1) and [w[2] for w in pk] == [0] * (n - 1) + [1]
-        assert pk[0][0] == y
         d = np.array([w[0] for w in pk[1:1 + cfg.width]], dtype=np.int64)
         d = np.where(d >= 1 << (WORD_BITS - 1), d - (1 << WORD_BITS), d)   # sign-extended words
         expect = np.rint(golden.disparity[y] * cfg.spacing).astype(np.int64)
