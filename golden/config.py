@@ -2,8 +2,9 @@
 
 Every parameter of the matcher lives here: the RTL, the golden model, the testbenches and the command
 line all read a :class:`Config`. The defaults are the paper's configuration (``mode="paper"``,
-Lee, Anderson and Archibald, EURASIP JASP 2008, sections 2-3). Other configurations are made with
-:func:`preset` or :func:`dataclasses.replace`, never by forking code.
+Lee, Anderson and Archibald, EURASIP JASP 2008, sections 2-3) on one line engine; ``preset("paper")``
+adds the engines that give the paper's frame rate (``engines``, issue 17). Other configurations are
+made with :func:`preset` or :func:`dataclasses.replace`, never by forking code.
 
 Derived quantities (bit widths, table contents, thresholds) are properties computed once from the
 fields, so that a width is stated in exactly one place.

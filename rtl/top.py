@@ -68,6 +68,15 @@ class Top(wiring.Component):
     The segment GA seeds every matched line from the one matched before it, except the first of a
     frame.
 
+    Several line engines (``cfg.engines`` > 1, the paper preset's 3; issue 17): the matched lines go
+    to the engines in turn, each with its own line memories and random FIFO; the host ports
+    (``rnd``, ``rnd_level``, ``rnd_almost_empty``, ``line_start``, ``line_index``) are then arrays,
+    element e engine e's, and the host writes line ``line_index[e]``'s bytes into ``rnd[e]`` after
+    ``line_start[e]``. The engines take turns on ``disp`` (a whole line each), so lines may leave out
+    of order; ``line``, ``line_done`` and the statistics belong to the line on ``disp``. A line's
+    result is the same on any engine. ``line_ready`` is the free pair of the engine the next
+    matched line goes to; ``busy``: any engine is matching.
+
     Latency: a selected line reaches the line memories 3 cycles behind the camera (the smoothers'
     latency) and is started (``line_start``) once its last pixel is in and the engine is idle; its
     W/lanes beats end with ``line_done``, which ``line_cycles`` counts from ``line_start``. Measured on
@@ -75,9 +84,11 @@ class Top(wiring.Component):
     with 100 generations (715 with an early stop after generation 1), the segment GA about 5,300
     (median), i.e. 4.55 and 38.2 frames per second of 480 lines at 100 MHz.
 
-    Throughput: one matched line per engine run; the next selected line is loaded into the other
-    line-memory pair while one is matched, and ``line_ready`` paces the cameras. Dropped lines cost
-    only their pixels' cycles. ``disp`` beats are consecutive, one per cycle, W/lanes per line.
+    Throughput: one matched line per engine run (with ``cfg.engines`` engines, that many at once:
+    the paper mode's frame is about 480 / engines times its median line); the next selected line is
+    loaded into the other line-memory pair while one is matched, and ``line_ready`` paces the
+    cameras. Dropped lines cost only their pixels' cycles. ``disp`` beats are consecutive, one per
+    cycle, W/lanes per line.
 
     Reset: synchronous. The line count, the selection and the queue of lines waiting for the engine
     are cleared, both line-memory pairs are free and the engine is in IDLE; no line is selected before
