@@ -292,7 +292,8 @@ def test_board_synthesis_fits_the_xc4vfx60(mode, tmp_path, capsys):
     code, _, err = run(["synth", "--mode", mode, "--blocks", "none", "--out", str(tmp_path / "s")], capsys)
     assert code == 0, err
     rep = json.loads((tmp_path / "s" / "report.json").read_text())
-    assert rep["fits"] and rep["design"] == "seeing_eye_board" and rep["IO"] == 79
+    pins = 79 + 28 * (preset(mode).engines - 1)  # each line engine after the first: 28 (issue 17)
+    assert rep["fits"] and rep["design"] == "seeing_eye_board" and rep["IO"] == pins
     assert rep["RAMB16"] > 0 and rep["DSP48"] > 0 and rep["logic_levels"] > rep["lut_levels"] > 0
 
 
