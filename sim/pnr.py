@@ -17,7 +17,8 @@ folder and returns the report:
   logic and routing delay, and the RTL blocks its cells lie in (:func:`block_of`);
 * ``seed``, ``tools`` (versions), ``seconds`` per step, ``timing_met``.
 
-The design is either the board (:class:`rtl.board.BoardPins`, the board wrapper's 79 pins) or one
+The design is either the board (:class:`rtl.board.BoardPins`, the board wrapper's 79 pins, 28 more for
+each line engine after the first) or one
 block of :data:`sim.flow.BLOCKS` with every port on a pin (:class:`BlockPins`). The pins keep the
 board wrapper's ``TBD_`` placeholder names: they are left out of the LPF, so nextpnr chooses their
 sites; a real board names its balls in ``pins`` (placeholder name to ball, e.g. ``{"TBD_CLK100":
@@ -121,7 +122,7 @@ class ECP5Platform(LatticePlatform):
         self.board = board
         self.freq_mhz = float(freq_mhz)
         self.pins = {k: (v, None) if isinstance(v, str) else tuple(v) for k, v in (pins or {}).items()}
-        res = [r for r in _resources(cfg.pixel_bits) if r.name != "clk100"]
+        res = [r for r in _resources(cfg.pixel_bits, cfg.engines) if r.name != "clk100"]  # issue 17: engines
         self.resources = [Resource("clk100", 0, Pins(f"{PLACEHOLDER}CLK100", dir="i"),
                                    Clock(self.freq_mhz * 1e6))] + res
         super().__init__(toolchain="Trellis")
