@@ -283,8 +283,10 @@ def paper_section(res: dict) -> list:
             f"engine matches {per_engine} of the 480 lines, and the frame takes {pap['cycles_total']:,} "
             f"cycles: **{CLOCK_HZ / pap['cycles_total']:.2f} fps at 100 MHz** (one engine: "
             f"{PAPER_ONE_ENGINE['cycles_total']:,} cycles, {CLOCK_HZ / PAPER_ONE_ENGINE['cycles_total']:.2f} "
-            "fps). As a rule of thumb, frame = (480 / engines) x the median line; it holds while the",
-            "cameras (641 cycles a line) are faster than the engines.",
+            f"fps). The frame is close to (480 / engines) x the mean line ({cpl['mean']:,.0f} cycles "
+            f"here: {per_engine * cpl['mean']:,.0f}), while the cameras (641 cycles a line) are faster",
+            "than the engines: there is no cycle model of the paper's line, whose cycles depend on the",
+            "operators its bad citizens draw.",
         ]
     res_ = res.get("resources", {})
     rows = [("paper, 1 engine (before issue 17)", PAPER_ONE_ENGINE, PAPER_ONE_ENGINE)]
