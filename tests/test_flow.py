@@ -16,7 +16,8 @@ import sys
 
 import numpy as np
 import pytest
-from amaranth.hdl import Elaboratable, Module
+from amaranth.back import verilog as amaranth_verilog
+from amaranth.hdl import Elaboratable, Module, Signal, signed
 from amaranth.sim import Simulator
 
 from cli import main
@@ -33,6 +34,7 @@ from rtl.board import (
     placeholder_pins,
     sel_reset,
 )
+from rtl.line_engine import times_const
 from rtl.smoother import Smoother
 from sim import flow
 from sim.hdl import ROOT, verilog
@@ -603,3 +605,23 @@ def test_board_runs_the_paper_ga_too(rng):
     sel = range(0, 2, 1)
     words, state = _board_frame(cfg, left, right, 9, sel, rng, 60000)
     _check_board_packets(cfg, words, state, match_frame(left, right, cfg, 9, list(sel)), sel, 60000)
+
+
+def test_output_stage_constant_products_are_exact_and_need_no_multiplier():
+    """rtl.line_engine.times_const (issue 17: the output stage's products without DSP48s): x * k
+    for every 9-bit signed x and k = 0..40, and no multiply in its Verilog."""
+    x = Signal(signed(9))
+    outs = [Signal(signed(16), name=f"p{k}") for k in range(41)]
+    m = Module()
+    m.d.comb += [o.eq(times_const(x, k)) for k, o in enumerate(outs)]
+
+    async def bench(ctx):
+        for v in range(-256, 256):
+            ctx.set(x, v)
+            assert [ctx.get(o) for o in outs] == [v * k for k in range(41)], v
+
+    sim = Simulator(m)
+    sim.add_testbench(bench)
+    sim.run()
+
+    assert " * " not in amaranth_verilog.convert(m, name="products", ports=[x, *outs], emit_src=False)
