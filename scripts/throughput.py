@@ -312,7 +312,9 @@ def paper_section(res: dict) -> list:
         share = max(100 * hw[k] / v for k, v in cap.items())
         parts.append(f"| {name} | {r['cycles_total']:,} | {fps:.2f} | {hw['LUT4']:,} | {hw['RAMB16']} | "
                      f"{hw['DSP48']} | {share:.1f} % | {1000 * fps / hw['LUT4']:.3f} |")
-    parts += ["", f"The one-engine row: {PAPER_ONE_ENGINE['source']}."]
+    parts += ["", f"The one-engine row: {PAPER_ONE_ENGINE['source']}. A mode's cycles are its last `rtl` run",
+              "(`--parts rtl --modes MODE`), its resources the last `make synth MODE=mode "
+              "OUT=build/synth-MODE`."]
     return parts
 
 
