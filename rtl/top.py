@@ -82,7 +82,9 @@ class Top(wiring.Component):
     W/lanes beats end with ``line_done``, which ``line_cycles`` counts from ``line_start``. Measured on
     the motorcycle pair at 640 pixels and 20 lanes (README): the paper's GA about 47,300 cycles per line
     with 100 generations (715 with an early stop after generation 1), the segment GA about 5,300
-    (median), i.e. 4.55 and 38.2 frames per second of 480 lines at 100 MHz.
+    (median), i.e. 4.55 (one engine; 13.6 on the paper preset's three) and 38.2 frames per second
+    of 480 lines at 100 MHz. With several engines a line may also wait in its engine's OUT for its
+    turn on ``disp``; ``line_cycles`` includes that wait.
 
     Throughput: one matched line per engine run (with ``cfg.engines`` engines, that many at once:
     the paper mode's frame is about 480 / engines times its median line); the next selected line is
