@@ -106,6 +106,11 @@ class LineEngine(wiring.Component):
 
     ``state`` exposes the one-hot control state for tests and debugging.
 
+    ``out_hold=True`` (the Top with several engines, issue 17) adds ``out_request`` (out: the line
+    is matched and waits in OUT's first step) and ``out_hold`` (in: while high, the engine keeps
+    waiting there; low for one cycle lets it emit its beats); the results and, with ``out_hold``
+    low, the cycles are those of the engine without it.
+
     Latency: ``cycles`` from ``start`` to ``done``, set by the GA and the line; for the segment GA
     :func:`golden.cycles.line_cycles` is the exact count (``tb/test_line_engine.py`` checks every
     line) and :func:`golden.cycles.line_cycle_bound` its maximum. Measured on the
