@@ -85,11 +85,16 @@ def _haptic(cfg):
     return Haptic(HapticConfig())
 
 
+def _line_engine(cfg):
+    # as the Top uses it; with several engines (issue 17) each waits for its turn on the output
+    return LineEngine(cfg, banks=2, camera_order=True, out_hold=cfg.engines > 1)
+
+
 #: Every block of the design, in the order of the reports; one line per block.
 BLOCKS = [
     Block("board", _make(Board), "board wrapper: Top, line serialiser, selection register"),
     Block("top", _make(Top), "stereo engine: cameras, smoothers, line memories, engine"),
-    Block("line_engine", _make(LineEngine, banks=2, camera_order=True),
+    Block("line_engine", _line_engine,
           "scan-line engine as the Top uses it (two line-memory pairs, camera order)"),
     Block("fitness", _make(Fitness), "fitness module, equation (7)"),
     Block("gene_bank", _make(GeneBank), "gene BRAM bank (figure 7)"),
