@@ -135,6 +135,8 @@ class Config:
     seed_lag: int = 1
     steps: tuple = field(default=SEGMENT_STEPS)
     stall_generations: int = 0
+    couple_weight: int = 0
+    couple_cap: int = 0
 
     def __post_init__(self):
         def check(ok, msg):
@@ -166,13 +168,18 @@ class Config:
         check(0 <= self.p_crossover <= 100 and 0 <= self.p_mutation <= 100,
               "p_crossover and p_mutation are percentages 0..100")
         for name in ("w1", "w2", "w3", "stop_cost_per_pixel", "good_cost_per_pixel",
-                     "stall_generations"):
+                     "stall_generations", "couple_weight", "couple_cap"):
             v = getattr(self, name)
             check(isinstance(v, int) and v >= 0, f"{name} must be a non-negative integer, not {v!r}")
         check(self.fifo_depth >= 8000, f"fifo_depth must hold at least 8000 bytes, not {self.fifo_depth}")
         check(0 < self.fifo_almost_empty < self.fifo_depth, "fifo_almost_empty must be 1..fifo_depth-1")
         check(len(self.steps) == 32 and all(isinstance(s, int) for s in self.steps),
               "steps must be 32 integers (indexed by Rnd32)")
+        check(self.couple_weight == 0 or self.algorithm == "segment",
+              "couple_weight needs the segment GA (it couples a line to the line it seeds from)")
+        check((self.couple_weight == 0) == (self.couple_cap == 0),
+              f"couple_weight and couple_cap are both 0 or both positive, not {self.couple_weight} and "
+              f"{self.couple_cap}")
         check(self.mode in MODES or self.mode == "custom",
               f"unknown mode {self.mode!r}; modes are {', '.join(MODES)}")
 
@@ -215,12 +222,17 @@ class Config:
         return self.max_pixel_error + max(self.w2, self.w3)
 
     @property
+    def max_couple(self) -> int:
+        """Largest coupling term of one gene: min(couple_weight x the widest gene difference, cap)."""
+        return min(self.couple_weight * (self.disp_levels - 1), self.couple_cap)
+
+    @property
     def max_segment_cost(self) -> int:
-        return self.spacing * self.max_pixel_cost
+        return self.spacing * self.max_pixel_cost + self.max_couple
 
     @property
     def max_cost(self) -> int:
-        return self.width * self.max_pixel_cost
+        return self.width * self.max_pixel_cost + self.n_genes * self.max_couple
 
     @property
     def segment_cost_bits(self) -> int:

@@ -22,9 +22,18 @@ per lane and gives exactly the paper's count whenever Y is non-decreasing (no or
 when Y is not monotone it is a lower bound, because a position hit k times can contribute at most
 k - 1 adjacent equal pairs. ``golden.reference`` computes the paper's count for comparison.
 
+Coupling to the line before (``couple_weight`` > 0, the segment GA, issue 19). A line seeded by the
+previous line's result p_0 .. p_(n-1) (:mod:`golden.frame`) adds to each segment the term of its
+left gene, ``C_i = min(couple_weight * |d_i - p_i|, couple_cap)``, so ``S_i`` still depends on genes
+i and i + 1 only (the last segment on gene n-1 only) and the segment GA's recombination stays exact.
+It is the truncated linear smoothness term of semi-global matching, between a control point and
+the same control point one line up: without it every line is solved alone and the map streaks.
+An unseeded line (the first) has no coupling.
+
 Widths: one pixel costs at most ``w1 * 255**2 + max(w2, w3)`` (a pair is either out of order or a
 duplicate, never both), so a segment needs ``cfg.segment_cost_bits`` and a citizen ``cfg.cost_bits``
-unsigned bits (26 for the paper configuration); nothing can overflow them.
+unsigned bits (26 for the paper configuration), and the coupling adds at most ``cfg.max_couple`` per
+segment; nothing can overflow them.
 """
 
 from __future__ import annotations
@@ -34,7 +43,7 @@ import numpy as np
 from .config import Config
 from .spline import round_table
 
-__all__ = ["evaluate", "evaluate_parts", "total"]
+__all__ = ["coupling", "evaluate", "evaluate_parts", "total"]
 
 
 def evaluate_parts(il: np.ndarray, ir: np.ndarray, genes: np.ndarray, cfg: Config):
@@ -69,12 +78,29 @@ def evaluate_parts(il: np.ndarray, ir: np.ndarray, genes: np.ndarray, cfg: Confi
     return e.sum(-1), (step < -1).sum(-1), (step == -1).sum(-1)
 
 
-def evaluate(il: np.ndarray, ir: np.ndarray, genes: np.ndarray, cfg: Config) -> np.ndarray:
-    """Segment costs S_i, shape ``(B, P, n)`` int64, of citizens ``genes`` ``(B, P, n)``."""
+def coupling(genes: np.ndarray, prior: np.ndarray, cfg: Config) -> np.ndarray:
+    """C_i = min(couple_weight * |d_i - p_i|, couple_cap) of citizens ``genes`` (B, P, n) against the
+    prior genes ``prior`` (B, n); shape ``(B, P, n)`` int64."""
+    diff = np.asarray(genes, dtype=np.int64) - np.asarray(prior, dtype=np.int64)[:, None, :]
+    return np.minimum(cfg.couple_weight * np.abs(diff), cfg.couple_cap)
+
+
+def evaluate(il: np.ndarray, ir: np.ndarray, genes: np.ndarray, cfg: Config, prior=None,
+             coupled=None) -> np.ndarray:
+    """Segment costs S_i, shape ``(B, P, n)`` int64, of citizens ``genes`` ``(B, P, n)``.
+
+    With ``cfg.couple_weight`` > 0 and ``prior`` (B, n) given, the lines whose boolean ``coupled``
+    (B,) is set (default all) add the coupling term :func:`coupling` to each segment."""
     e, o, u = evaluate_parts(il, ir, genes, cfg)
-    return cfg.w1 * e + cfg.w2 * o + cfg.w3 * u
+    seg = cfg.w1 * e + cfg.w2 * o + cfg.w3 * u
+    if cfg.couple_weight and prior is not None:
+        c = coupling(genes, prior, cfg)
+        if coupled is not None:
+            c *= np.asarray(coupled, dtype=bool)[:, None, None]
+        seg = seg + c
+    return seg
 
 
-def total(il, ir, genes, cfg: Config) -> np.ndarray:
+def total(il, ir, genes, cfg: Config, prior=None, coupled=None) -> np.ndarray:
     """Total cost of each citizen, shape ``(B, P)``."""
-    return evaluate(il, ir, genes, cfg).sum(-1)
+    return evaluate(il, ir, genes, cfg, prior, coupled).sum(-1)

@@ -48,6 +48,9 @@ Segment GA, per line (the improved mode; issue 3)
     4. stop when the elite's cost is below ``stop_threshold``, after ``stall_generations``
        generations without a change (when > 0), or after ``generations`` generations. The result is
        the elite.
+
+    Costs: with ``couple_weight`` > 0 every citizen of a seeded line is costed with the coupling to
+    the seed (:func:`golden.fitness.evaluate`), the sweep's constant citizens included.
 """
 
 from __future__ import annotations
@@ -180,11 +183,16 @@ class _Run:
         self.elite = np.zeros((b, g, n), dtype=np.int16)
         self.generations = np.zeros(b, dtype=np.int64)
         self.evaluations = np.zeros(b, dtype=np.int64)
+        self.prior = None  # the seeds the lines couple to (segment GA with couple_weight)
+        self.coupled = None
 
     def evaluate(self, idx: np.ndarray, genes: np.ndarray) -> np.ndarray:
-        """Segment costs of citizens ``genes`` (len(idx), K, n) on lines ``idx``."""
+        """Segment costs of citizens ``genes`` (len(idx), K, n) on lines ``idx``; a seeded line
+        couples them to its seed (``cfg.couple_weight``)."""
         self.evaluations[idx] += genes.shape[1]
-        return evaluate(self.il[idx], self.ir[idx], genes, self.cfg)
+        if self.prior is None:
+            return evaluate(self.il[idx], self.ir[idx], genes, self.cfg)
+        return evaluate(self.il[idx], self.ir[idx], genes, self.cfg, self.prior[idx], self.coupled[idx])
 
     def mask(self, idx: np.ndarray, sub=None) -> np.ndarray:
         m = np.zeros(len(self.il), dtype=bool)
@@ -251,6 +259,8 @@ def _segment(run: _Run, seeds: np.ndarray | None, seeded: np.ndarray) -> tuple[n
     cfg, regs = run.cfg, run.regs
     b, p, n = len(run.il), cfg.population, cfg.n_genes
     everyone = np.arange(b)
+    if cfg.couple_weight and seeds is not None:
+        run.prior, run.coupled = np.asarray(seeds, dtype=np.int16), seeded
     if cfg.init_sweep:
         levels = np.arange(cfg.disp_min, cfg.disp_max + 1, cfg.sweep_step, dtype=np.int16)
         sweep = np.broadcast_to(levels[None, :, None], (b, len(levels), n))

@@ -7,7 +7,7 @@ Architecture, timing and resources: ``docs/fitness.md``.
 from __future__ import annotations
 
 import numpy as np
-from amaranth.hdl import Cat, Const, Module, Mux, Signal, signed, unsigned
+from amaranth.hdl import Array, Cat, Const, Module, Mux, Signal, signed, unsigned
 from amaranth.lib import data, memory, stream, wiring
 from amaranth.lib.wiring import In, Out
 
@@ -144,6 +144,12 @@ class Fitness(wiring.Component):
         ``t + (i + 1) * P - 1 + depth``, i.e. ``depth`` cycles after the segment's last block entered.
     total : Out(strobe(total_layout))
         The total cost and ``good`` in cycle ``t + II - 1 + depth`` (together with the last segment).
+    prior : In(citizen_layout), couple : In(1)
+        Only with ``cfg.couple_weight`` > 0: while ``couple`` is high, segment i's cost includes
+        the coupling term ``min(couple_weight * |d_i - prior_i|, couple_cap)`` of its left gene
+        (:func:`golden.fitness.coupling`; ``prior`` must lie in the disparity limit). Both are read
+        while a citizen's blocks are issued (cycles t .. t + II - 1) and must be held steady while a
+        citizen is in the module; the engine holds them for a whole line.
 
     Latency is ``depth`` cycles from the cycle a citizen's last block enters (t + II - 1) to its
     total; a citizen costs II cycles of the module. Reset is synchronous and drops any citizen in
@@ -181,6 +187,7 @@ class Fitness(wiring.Component):
             "right": Out(word_read(cfg, lanes)),
             "seg": Out(strobe(segment_layout(cfg, tag_bits))),
             "total": Out(strobe(total_layout(cfg, tag_bits))),
+            **({"prior": In(citizen_layout(cfg)), "couple": In(1)} if cfg.couple_weight else {}),
         })
 
     # ---- read-only parameters ----------------------------------------------------------------
@@ -299,9 +306,11 @@ class Fitness(wiring.Component):
         dbits, t_table, pen_table = lane_tables(cfg, lanes)
         big_r = cfg.disp_levels - 1
         t_bits = _signed_bits(-big_r, lanes - 1 + big_r)
-        pen_bits = max(1, int(pen_table.max()).bit_length())
+        rom_pen_bits = max(1, int(pen_table.max()).bit_length())
+        pen_max = int(pen_table.max()) + cfg.max_couple  # the block's penalty, coupling included
+        pen_bits = max(1, pen_max.bit_length())
         rom_layout = data.StructLayout({"t": data.ArrayLayout(signed(t_bits), lanes),
-                                        "pen": unsigned(pen_bits)})
+                                        "pen": unsigned(rom_pen_bits)})
         rom_init = [{"t": [int(v) for v in t_table[p, key]], "pen": int(pen_table[p, key])}
                     for p in range(per_seg) for key in range(1 << dbits)]
         m.submodules.lane_table = rom = memory.Memory(shape=rom_layout, depth=len(rom_init), init=rom_init)
@@ -313,8 +322,20 @@ class Fitness(wiring.Component):
         pos_bits = cfg.position_bits  # Y = x + d(x) with d(x) in the disparity limit
         base = Signal(signed(pos_bits), reset_less=True)  # x0 + d_i; Y of lane k = base + t[k]
         m.d.sync += base.eq(cur_x0 + d0)
+        if cfg.couple_weight:  # d_i - p_i of the segment's left gene, and whether to couple
+            prior_diff = Signal(signed(cfg.gene_bits + 1), reset_less=True)
+            coupled = Signal(reset_less=True)
+            prior_i = Array(self.prior[j] for j in range(n))[cur_seg]
+            m.d.sync += [prior_diff.eq(d0 - prior_i), coupled.eq(self.couple & ~cur_phase.any())]
         v, c = stage_regs(issue, ctrl0, "s1")
         pen = rom_rd.data.pen  # w2 x O + w3 x U of the block, carried along to the adder tree
+        if cfg.couple_weight:  # min(weight x |d_i - p_i|, cap) of the segment's first block
+            dist = Signal(cfg.gene_bits + 1)
+            m.d.comb += dist.eq(Mux(prior_diff < 0, -prior_diff, prior_diff))
+            scaled_dist = dist * cfg.couple_weight
+            couple_term = Signal(range(cfg.max_couple + 1), reset_less=True)
+            m.d.sync += couple_term.eq(Mux(coupled, Mux(scaled_dist > cfg.max_couple, cfg.max_couple,
+                                                        scaled_dist), 0))
         stage = 1  # the stage whose inputs v, c, pen (and the datapath registers) are
 
         def advance():
@@ -340,6 +361,10 @@ class Fitness(wiring.Component):
         advance()
 
         # ---- stage 2: the line memories read (their data registers end the stage) -------------
+        if cfg.couple_weight:  # the coupling joins the block's penalty
+            with_couple = Signal(pen_bits)
+            m.d.comb += with_couple.eq(pen + couple_term)
+            pen = with_couple
         advance()
 
         # ---- stage 3: the difference (SAD: its absolute value) -------------------------------
@@ -370,7 +395,7 @@ class Fitness(wiring.Component):
         if folded:
             shift = cfg.w1.bit_length() - 1
             terms = [(sig if shift == 0 else Cat(Const(0, shift), sig), mx * cfg.w1) for sig, mx in terms]
-            terms.append((pen, int(pen_table.max())))
+            terms.append((pen, pen_max))
         level = 0
         for _ in range(stages["tree"]):
             for _ in range(TREE_LEVELS_PER_STAGE):
@@ -397,12 +422,13 @@ class Fitness(wiring.Component):
 
         # ---- w1 x E + penalty when w1 is not a power of two ---------------------------------
         if not folded:
-            cost_max = cost_max * cfg.w1 + int(pen_table.max())
+            cost_max = cost_max * cfg.w1 + pen_max
             scaled = Signal(cost_max.bit_length(), name="block_cost", reset_less=True)
             m.d.sync += scaled.eq(cost * cfg.w1 + pen)
             cost = scaled
             advance()
-        assert cost_max <= lanes * cfg.max_pixel_cost, "block cost bound exceeds the configuration's"
+        assert cost_max <= lanes * cfg.max_pixel_cost + cfg.max_couple, \
+            "block cost bound exceeds the configuration's"
 
         # ---- padding to the configured depth ------------------------------------------------
         for j in range(stages["pad"]):

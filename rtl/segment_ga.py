@@ -98,6 +98,11 @@ class SegmentGA:
         c_sc = Array(Signal(seg_w, name=f"c_sc{i}") for i in range(n))
         parity = d.gen[0]
         from_match = d.seeded & (d.gen < 2)
+        if cfg.couple_weight:  # a seeded line's costs couple to its seed, kept from the IDLE cycles
+            prior = Signal(citizen_layout(cfg))
+            with m.If(st.IDLE):
+                m.d.sync += prior.eq(elite)
+            m.d.comb += [fit.prior.eq(prior), fit.couple.eq(d.seeded)]
         active = [list(range(par, n, 2)) for par in (0, 1)]
 
         # ---- issue side: sweep citizens, the elite, the mutants ----
