@@ -31,6 +31,11 @@ SEGMENT_STEPS = (
 )
 
 
+#: Matching terms: squared or absolute differences of the smoothed pixels, or the Hamming distance of
+#: their horizontal census codes (:mod:`golden.census`).
+MATCHES = ("ssd", "sad", "census")
+
+
 #: Generation cap of the recommended (segment) mode: the largest cap whose frame bound
 #: (:func:`golden.cycles.frame_cycle_bound`) keeps 30 frames per second at 100 MHz with a margin
 #: (14: 3,192,167 cycles, 31.3 fps; 15 would give 29.9). See ``docs/throughput.md``.
@@ -150,7 +155,9 @@ class Config:
                   f"{name} must be a positive integer, not {v!r}")
         check(self.algorithm in ("paper", "segment"),
               f"algorithm must be 'paper' or 'segment', not {self.algorithm!r}")
-        check(self.match in ("ssd", "sad"), f"match must be 'ssd' or 'sad', not {self.match!r}")
+        check(self.match in MATCHES, f"match must be {', '.join(map(repr, MATCHES))}, not {self.match!r}")
+        check(self.match != "census" or self.pixel_bits % 2 == 0,
+              f"match 'census' needs an even pixel_bits (one code bit per neighbour), not {self.pixel_bits}")
         check(self.width % self.spacing == 0,
               f"width {self.width} must be a multiple of the control-point spacing {self.spacing}")
         check(self.n_genes >= 2, f"need at least 2 control points, width/spacing = {self.n_genes}")
@@ -211,9 +218,9 @@ class Config:
     # ---- widths (derived once, read by RTL and testbenches) ---------------------------------
     @property
     def max_pixel_error(self) -> int:
-        """Largest matching term of one pixel."""
+        """Largest matching term of one pixel (census: every code bit differs)."""
         e = self.max_pixel
-        return self.w1 * (e * e if self.match == "ssd" else e)
+        return self.w1 * {"ssd": e * e, "sad": e, "census": self.pixel_bits}[self.match]
 
     @property
     def max_pixel_cost(self) -> int:

@@ -5,7 +5,9 @@ For a citizen with genes d_0 .. d_(n-1) on the line pair (I_l, I_r) of width W:
 ``cost = sum over segments i of S_i``, ``S_i = w1 * E_i + w2 * O_i + w3 * U_i`` where, over the
 pixels x of segment i (see :mod:`golden.spline` for d(x) and Y(x) = x + d(x)):
 
-* ``E_i = sum (I_l(clamp(Y(x))) - I_r(x))**2`` (``match="sad"``: the absolute difference);
+* ``E_i = sum (I_l(clamp(Y(x))) - I_r(x))**2`` (``match="sad"``: the absolute difference;
+  ``match="census"``: the lines hold census codes, :mod:`golden.census`, and the term is the Hamming
+  distance ``popcount(I_l(clamp(Y(x))) ^ I_r(x))``);
 * ``O_i = sum [Y(x + 1) < Y(x)]`` over the pixel pairs (x, x + 1) with x in the segment and
   x + 1 < W: the ordering constraint is violated where two neighbours swap order;
 * ``U_i = sum [Y(x + 1) == Y(x)]`` over the same pairs: two neighbours matched to one pixel.
@@ -43,7 +45,13 @@ import numpy as np
 from .config import Config
 from .spline import round_table
 
-__all__ = ["coupling", "evaluate", "evaluate_parts", "total"]
+__all__ = ["popcount", "coupling", "evaluate", "evaluate_parts", "total"]
+
+
+def popcount(v: np.ndarray) -> np.ndarray:
+    """The number of set bits of each (non-negative, at most 16-bit) integer, as int32."""
+    v = np.asarray(v, dtype=np.int32)
+    return sum((v >> k) & 1 for k in range(16)).astype(np.int32)
 
 
 def evaluate_parts(il: np.ndarray, ir: np.ndarray, genes: np.ndarray, cfg: Config):
@@ -68,8 +76,12 @@ def evaluate_parts(il: np.ndarray, ir: np.ndarray, genes: np.ndarray, cfg: Confi
     x = np.arange(w, dtype=np.int16).reshape(n, m)
     y = (x + d).reshape(b, p * w)
     left = np.take_along_axis(il, np.clip(y, 0, w - 1), axis=1).reshape(b, p, n, m)
-    diff = (left - ir.reshape(b, 1, n, m)).astype(np.int32)
-    e = diff * diff if cfg.match == "ssd" else np.abs(diff)
+    right = ir.reshape(b, 1, n, m)
+    if cfg.match == "census":  # the Hamming distance of the two codes
+        e = popcount(left ^ right)
+    else:
+        diff = (left - right).astype(np.int32)
+        e = diff * diff if cfg.match == "ssd" else np.abs(diff)
     # Y(x+1) - Y(x) = 1 + d(x+1) - d(x): out of order below 0, a duplicate at 0
     step = np.zeros((b, p, w), dtype=np.int16)
     step[..., :-1] = np.diff(d.reshape(b, p, w), axis=-1)

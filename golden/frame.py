@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .census import census
 from .config import Config
 from .ga import LineResults, match_lines, max_bytes
 from .rng import Streams
@@ -60,10 +61,13 @@ class FrameResult:
 
 
 def matcher_lines(left: np.ndarray, right: np.ndarray, cfg: Config) -> tuple[np.ndarray, np.ndarray]:
-    """(I_l, I_r) of every line: the smoothed, mirrored right and left camera images."""
-    il = smooth(right, cfg.pixel_bits)[:, ::-1]
-    ir = smooth(left, cfg.pixel_bits)[:, ::-1]
-    return np.ascontiguousarray(il), np.ascontiguousarray(ir)
+    """(I_l, I_r) of every line: the smoothed, mirrored right and left camera images (with
+    ``match="census"`` the census codes of the smoothed lines, :mod:`golden.census`, mirrored)."""
+    il = smooth(right, cfg.pixel_bits)
+    ir = smooth(left, cfg.pixel_bits)
+    if cfg.match == "census":
+        il, ir = census(il, cfg.pixel_bits), census(ir, cfg.pixel_bits)
+    return np.ascontiguousarray(il[:, ::-1]), np.ascontiguousarray(ir[:, ::-1])
 
 
 def match_frame(left: np.ndarray, right: np.ndarray, cfg: Config, frame_seed: int = 0, lines=None,

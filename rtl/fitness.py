@@ -60,7 +60,7 @@ def _stages(cfg: Config, lanes: int) -> dict:
         "issue": 1,      # gene pair, D = d_(i+1) - d_i addresses the lane table ROM
         "address": 1,    # Y = x + d(x), clamped to the line, into the Left address registers
         "memory": 1,     # the line memories' synchronous read
-        "difference": 1,  # I_l(Y) - I_r(x) (SAD: its absolute value)
+        "difference": 1,  # I_l(Y) - I_r(x) (SAD: its absolute value; census: the Hamming distance)
         "square": 1 if cfg.match == "ssd" else 0,
         "tree": -(-levels // TREE_LEVELS_PER_STAGE),
         "scale": 0 if folded else 1,  # w1 x E + penalty when w1 is not a power of two
@@ -367,13 +367,19 @@ class Fitness(wiring.Component):
             pen = with_couple
         advance()
 
-        # ---- stage 3: the difference (SAD: its absolute value) -------------------------------
+        # ---- stage 3: the difference (SAD: its absolute value; census: the codes' Hamming distance)
         terms = []  # (signal, largest value)
         for k in range(lanes):
             left, right = self.left.data[k], self.right.data[k]
             if cfg.match == "ssd":
                 e = Signal(signed(pb + 1), name=f"diff{k}", reset_less=True)
                 m.d.sync += e.eq(left - right)
+            elif cfg.match == "census":  # the Hamming distance of the two codes
+                e = Signal(range(pb + 1), name=f"hamming{k}", reset_less=True)
+                xor = left ^ right
+                m.d.sync += e.eq(sum(xor[b] for b in range(pb)))
+                terms.append((e, pb))
+                continue
             else:
                 e = Signal(pb, name=f"absdiff{k}", reset_less=True)
                 m.d.sync += e.eq(Mux(left >= right, left - right, right - left))

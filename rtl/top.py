@@ -10,6 +10,7 @@ from amaranth.lib.wiring import In, Out
 
 from golden.config import Config
 
+from .census import Census
 from .common import strobe
 from .line_engine import LineEngine, disparity_layout
 from .smoother import Smoother
@@ -92,11 +93,17 @@ class Top(wiring.Component):
     def elaborate(self, platform):
         m = Module()
         cfg = self._cfg
-        m.submodules.smooth_left = sl = Smoother(cfg)
-        m.submodules.smooth_right = sr = Smoother(cfg)
+        m.submodules.smooth_left = smooth_l = Smoother(cfg)
+        m.submodules.smooth_right = smooth_r = Smoother(cfg)
+        sl, sr = smooth_l, smooth_r  # what the line memories take: smoothed pixels, or their census
+        if cfg.match == "census":
+            m.submodules.census_left = sl = Census(cfg)
+            m.submodules.census_right = sr = Census(cfg)
+            wiring.connect(m, smooth_l.o, sl.i)
+            wiring.connect(m, smooth_r.o, sr.i)
         m.submodules.engine = eng = LineEngine(cfg, banks=2, camera_order=True)
         wiring.connect(m, wiring.flipped(self.rnd), eng.rnd)
-        for cam, smoother in ((self.cam_left, sl), (self.cam_right, sr)):
+        for cam, smoother in ((self.cam_left, smooth_l), (self.cam_right, smooth_r)):
             m.d.comb += [smoother.i.valid.eq(cam.valid), smoother.i.payload.pixel.eq(cam.payload.pixel),
                          smoother.i.payload.first.eq(cam.payload.first),
                          smoother.i.payload.last.eq(cam.payload.last)]

@@ -19,13 +19,15 @@ except ImportError:  # pragma: no cover - the host side needs no simulator
     cocotb = None
 
 
-def _lines(rng, cfg):
-    """Directed and random lines: extremes, steps, line lengths 3 .. width."""
+def sample_lines(rng, cfg, shortest=3):
+    """Directed and random lines: extremes, steps, line lengths ``shortest`` .. width."""
     top = cfg.max_pixel
     w = cfg.width
     lines = [np.zeros(w, int), np.full(w, top), np.tile([0, top], w // 2), np.arange(w) % (top + 1),
-             np.array([top, 0, top]), np.array([0, 0, top]), np.array([7, 200, 13, 255])]
-    lines += [rng.integers(0, top + 1, rng.integers(3, 40)) for _ in range(6)]
+             np.array([top, 0, top]), np.array([0, 0, top]), np.array([7, 200, 13, 255]),
+             np.array([9, 9, 3, 250, 9, 9, 200, 9, 1, 9, 9])]
+    lines = [ln for ln in lines if len(ln) >= shortest]
+    lines += [rng.integers(0, top + 1, rng.integers(shortest, 40)) for _ in range(6)]
     lines += [rng.integers(0, top + 1, w) for _ in range(3)]
     return lines
 
@@ -36,7 +38,7 @@ class _LineMonitor(Monitor if cocotb else object):
 
     def __init__(self, dut, layout):
         self.dut, self.layout = dut, layout
-        self.name = "smoother output"
+        self.name = "line output"
         self.cycle = 0
         self.out_cycles = []
         super().__init__()
@@ -71,13 +73,19 @@ class SmootherTB(BlockTB):
     :attr:`idle`), and the line monitor on the output with its in-order scoreboard against
     golden.smoother.smooth. :attr:`in_cycles` and the monitor's ``out_cycles`` give the latency."""
 
+    #: what the block must give for a line, and the name of its output lines in messages
+    what = "smoothed line"
+
+    def model(self, line) -> tuple:
+        return tuple(int(v) for v in smooth(np.asarray(line)[None], self.cfg.pixel_bits)[0])
+
     def __init__(self, dut):
         super().__init__(dut)
         self.layout = pixel_layout(self.cfg)
         self.dut.i__valid.value = 0
         self.monitor = _LineMonitor(dut, self.layout)
         self.expected = []
-        self.board = checked_scoreboard(dut, "smoothed line")
+        self.board = checked_scoreboard(dut, self.what)
         self.board.add_interface(self.monitor, self.expected)
         self.in_cycles = []
 
@@ -99,8 +107,7 @@ class SmootherTB(BlockTB):
     async def run(self, lines, corrupt=False):
         """Expect each line smoothed (``corrupt``: one bit of one pixel of line 1 wrong), drive them,
         let the pipeline drain, check that every line came out and matched."""
-        expected = [tuple(int(v) for v in smooth(np.asarray(line)[None], self.cfg.pixel_bits)[0])
-                    for line in lines]
+        expected = [self.model(line) for line in lines]
         if corrupt:
             wrong = list(expected[1])
             wrong[len(wrong) // 2] ^= 1
@@ -121,7 +128,7 @@ if cocotb:
         """Lines of every kind back to back, no idle cycle; latency exactly 3 after pixel x+2."""
         tb = SmootherTB(dut)
         await tb.reset()
-        lines = _lines(tb.rng, tb.cfg)
+        lines = sample_lines(tb.rng, tb.cfg)
         await tb.run(lines)
         cin, cout = tb.in_cycles, tb.monitor.out_cycles
         k = 0
@@ -140,7 +147,7 @@ if cocotb:
         tb = SmootherTB(dut)
         tb.set_idle_generator(random_pause(tb.rng, 0.4))
         await tb.reset()
-        await tb.run(_lines(tb.rng, tb.cfg))
+        await tb.run(sample_lines(tb.rng, tb.cfg))
 
     @cocotb.test(timeout_time=20, timeout_unit="ms")
     async def check_reset_mid_line(dut):
@@ -157,14 +164,14 @@ if cocotb:
             await ReadOnly()
             assert not int(dut.o__valid.value), "output after reset"
             await RisingEdge(dut.clk)
-        await tb.run(_lines(tb.rng, tb.cfg))
+        await tb.run(sample_lines(tb.rng, tb.cfg))
 
     @cocotb.test(timeout_time=20, timeout_unit="ms", expect_fail=True)
     async def check_scoreboard_fails(dut):
         """A deliberately wrong expectation (one bit of one pixel) must fail the scoreboard."""
         tb = SmootherTB(dut)
         await tb.reset()
-        await tb.run(_lines(tb.rng, tb.cfg), corrupt=True)
+        await tb.run(sample_lines(tb.rng, tb.cfg), corrupt=True)
 
 
 # ---- pytest side ----------------------------------------------------------------------------

@@ -1,0 +1,101 @@
+"""Census (rtl/census.py) against golden.census.census, on Verilator and Icarus.
+
+The testbench is the smoother's (:class:`test_smoother.SmootherTB`: pixel source with idle cycles,
+line monitor, in-order scoreboard) with the census as the model; lines of 2R + 1 pixels or more.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from common import SIMULATORS, pack, random_pause, run_block
+from golden.census import census
+from golden.config import Config
+from rtl.census import Census
+from test_smoother import SmootherTB, sample_lines
+
+try:
+    import cocotb
+    from cocotb.triggers import ReadOnly, RisingEdge
+except ImportError:  # pragma: no cover - the host side needs no simulator
+    cocotb = None
+
+
+class CensusTB(SmootherTB):
+    """The smoother's testbench with the census codes as the expected lines."""
+
+    what = "census line"
+
+    def model(self, line) -> tuple:
+        return tuple(int(v) for v in census(np.asarray(line)[None], self.cfg.pixel_bits)[0])
+
+
+def _lines(tb):
+    return sample_lines(tb.rng, tb.cfg, shortest=tb.cfg.pixel_bits + 1)
+
+
+if cocotb:
+
+    @cocotb.test(timeout_time=20, timeout_unit="ms")
+    async def check_back_to_back(dut):
+        """Lines of every kind back to back, no idle cycle; the code of pixel x leaves 1 cycle after
+        input x + R (the last R codes of a line: one a cycle after the last pixel)."""
+        tb = CensusTB(dut)
+        await tb.reset()
+        lines = _lines(tb)
+        await tb.run(lines)
+        r = tb.cfg.pixel_bits // 2
+        cin, cout = tb.in_cycles, tb.monitor.out_cycles
+        k = base = 0
+        for line in lines:
+            n = len(line)
+            for x in range(n):
+                src = cin[base + min(x + r, n - 1)] + max(0, x + r - (n - 1))
+                assert cout[k] - src == 1, f"line pixel {x}: code {cout[k] - src} cycles after its input"
+                k += 1
+            base += n
+
+    @cocotb.test(timeout_time=20, timeout_unit="ms")
+    async def check_idle_cycles(dut):
+        """Random idle cycles between pixels (40 % of cycles)."""
+        tb = CensusTB(dut)
+        tb.set_idle_generator(random_pause(tb.rng, 0.4))
+        await tb.reset()
+        await tb.run(_lines(tb))
+
+    @cocotb.test(timeout_time=20, timeout_unit="ms")
+    async def check_reset_mid_line(dut):
+        """Reset in the middle of a line and in its tail: nothing of it comes out, the next lines are
+        exact."""
+        tb = CensusTB(dut)
+        await tb.reset()
+        for cut in (12, 20):
+            for x in range(cut):
+                dut.i__valid.value = 1
+                dut.i__payload.value = pack(tb.layout, pixel=100 + 7 * x, first=int(x == 0),
+                                            last=int(x == 19))
+                await RisingEdge(dut.clk)
+            dut.i__valid.value = 0
+            await tb.reset()
+            for _ in range(6):
+                await ReadOnly()
+                assert not int(dut.o__valid.value), "output after reset"
+                await RisingEdge(dut.clk)
+        await tb.run(_lines(tb))
+
+    @cocotb.test(timeout_time=20, timeout_unit="ms", expect_fail=True)
+    async def check_scoreboard_fails(dut):
+        """A deliberately wrong expectation (one bit of one code) must fail the scoreboard."""
+        tb = CensusTB(dut)
+        await tb.reset()
+        await tb.run(_lines(tb), corrupt=True)
+
+
+# ---- pytest side ----------------------------------------------------------------------------
+@pytest.mark.parametrize("sim", SIMULATORS)
+def test_census(sim, request):
+    cfg = dataclasses.replace(Config(), width=80)
+    run_block(sim, request, Census(cfg), "census", "test_census", cfg)
