@@ -31,7 +31,8 @@ The frame (``rtl/top.py`` under the harness ``sim/verilog/cosim_tb.v``): the cam
 last pixel is in (the smoothers' latency behind the camera) and the engine is idle, so while the
 engine is slower than the cameras the lines follow each other with one idle cycle between them::
 
-    frame = FRAME_LEAD + width + sum over lines of line       (every line longer than the camera's)
+    frame = lead + width + sum over lines of line       (every line longer than the camera's)
+    lead  = FRAME_LEAD (+ pixel_bits // 2 + 1 with match="census": the census blocks' latency)
 
 and a line faster than the cameras waits for its pixels instead (the bound takes the larger).
 """
@@ -44,7 +45,7 @@ import numpy as np
 
 from .config import Config
 
-__all__ = ["FRAME_LEAD", "CAMERA_GAP", "OUT_EXTRA", "sweep_levels", "sum_tree_stages", "active_genes",
+__all__ = ["FRAME_LEAD", "frame_lead", "CAMERA_GAP", "OUT_EXTRA", "sweep_levels", "sum_tree_stages", "active_genes",
            "generation_cycles", "line_cycles", "line_cycle_bound", "camera_line", "frame_cycles",
            "frame_cycle_bound", "frame_fps_bound", "has_model", "cap_for_rate"]
 
@@ -112,6 +113,13 @@ def line_cycle_bound(cfg: Config) -> int:
     return max(line_cycles(cfg, cfg.generations, s) for s in (False, True))
 
 
+def frame_lead(cfg: Config) -> int:
+    """Cycles of the frame before the first line is matched, besides its ``width`` pixels:
+    :data:`FRAME_LEAD`, and with ``match="census"`` the census blocks' latency behind the smoothers
+    (``rtl/census.py``: the last code of a line leaves R + 1 cycles after its last pixel)."""
+    return FRAME_LEAD + (cfg.pixel_bits // 2 + 1 if cfg.match == "census" else 0)
+
+
 def camera_line(cfg: Config) -> int:
     """Cycles the cameras take to send one line."""
     return cfg.width + CAMERA_GAP
@@ -123,7 +131,7 @@ def frame_cycles(cfg: Config, per_line) -> int:
     when lines 0, 1, ... are all matched (the cameras never wait on skipped lines): a full frame or
     its top lines."""
     per_line = np.asarray(per_line, dtype=np.int64)
-    return int(FRAME_LEAD + cfg.width + np.maximum(per_line, camera_line(cfg) + 1).sum())
+    return int(frame_lead(cfg) + cfg.width + np.maximum(per_line, camera_line(cfg) + 1).sum())
 
 
 def frame_cycle_bound(cfg: Config, lines=None) -> int:
@@ -136,7 +144,7 @@ def frame_cycle_bound(cfg: Config, lines=None) -> int:
     if not len(sel):
         return 0
     streamed = int(sel.max()) + 1
-    return FRAME_LEAD + cfg.width + streamed * camera_line(cfg) + len(sel) * line_cycle_bound(cfg)
+    return frame_lead(cfg) + cfg.width + streamed * camera_line(cfg) + len(sel) * line_cycle_bound(cfg)
 
 
 def frame_fps_bound(cfg: Config, clock_hz: float = 100e6) -> float:

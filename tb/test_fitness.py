@@ -25,7 +25,7 @@ from amaranth.lib.wiring import In, Out
 from common import SIMULATORS, BlockTB, build_dir, env_json, pack, random_gaps, run_block, unpack
 from golden.config import Config
 from golden.fitness import evaluate
-from rtl.common import strobe
+from rtl.common import citizen_layout, strobe
 from rtl.fitness import Fitness, min_depth, segment_layout, tagged_citizen_layout, total_layout
 
 # ---- the harness ----------------------------------------------------------------------------
@@ -52,6 +52,7 @@ class FitnessHarness(wiring.Component):
             "seg": Out(strobe(segment_layout(cfg, tag_bits))),
             "total": Out(strobe(total_layout(cfg, tag_bits))),
             "load": In(strobe(load_layout(cfg, lanes))),
+            **({"prior": In(citizen_layout(cfg)), "couple": In(1)} if cfg.couple_weight else {}),
         })
 
     def elaborate(self, platform):
@@ -62,6 +63,8 @@ class FitnessHarness(wiring.Component):
         wiring.connect(m, fit.seg, wiring.flipped(self.seg))
         wiring.connect(m, fit.total, wiring.flipped(self.total))
         m.d.comb += fit.threshold.eq(self.threshold)
+        if cfg.couple_weight:
+            m.d.comb += [fit.prior.eq(self.prior), fit.couple.eq(self.couple)]
 
         m.submodules.left = left = memory.Memory(shape=unsigned(cfg.pixel_bits), depth=cfg.width, init=[])
         for k in range(lanes):
@@ -125,6 +128,7 @@ class FitnessTB(BlockTB):
         self.intervals = []    # cycles between acceptances of citizens offered back to back
         self.goods = []
         self.il = self.ir = None
+        self.prior, self.couple = np.zeros(cfg.n_genes, int), False  # the coupling (couple_weight)
 
     async def start(self):
         d = self.dut
@@ -138,8 +142,22 @@ class FitnessTB(BlockTB):
         cocotb.start_soon(self.monitor_input())
         cocotb.start_soon(self.check_outputs())
 
+    def set_coupling(self, prior=None, couple=None):
+        """With ``couple_weight``: the prior genes (default random in the limit) and whether to
+        couple (default random), held until the next call."""
+        cfg = self.cfg
+        if not cfg.couple_weight:
+            return
+        self.prior = (self.rng.integers(cfg.disp_min, cfg.disp_max + 1, cfg.n_genes) if prior is None
+                      else np.asarray(prior, int))
+        self.couple = bool(self.rng.integers(0, 4)) if couple is None else bool(couple)
+        self.dut.prior.value = citizen_layout(cfg).const([int(v) for v in self.prior]).as_bits()
+        self.dut.couple.value = int(self.couple)
+
     async def load(self, il, ir):
-        """Write both lines, ``lanes`` pixels a cycle, through the harness load port."""
+        """Write both lines, ``lanes`` pixels a cycle, through the harness load port, and set a new
+        random coupling (:meth:`set_coupling`)."""
+        self.set_coupling()
         il, ir = np.asarray(il, int), np.asarray(ir, int)
         assert il.shape == ir.shape == (self.cfg.width,)
         d, lanes = self.dut, self.lanes
@@ -158,9 +176,11 @@ class FitnessTB(BlockTB):
         await self.load(self.rng.integers(0, top + 1, self.cfg.width),
                         self.rng.integers(0, top + 1, self.cfg.width))
 
-    def expected(self, genes):
-        return evaluate(self.il[None], self.ir[None], np.asarray(genes, np.int16)[None, None],
-                        self.cfg)[0, 0].astype(int)
+    def expected(self, genes, coupled=None):
+        """Golden segment costs of ``genes`` on the loaded lines, with the coupling set (or not)."""
+        coupled = self.couple if coupled is None else coupled
+        return evaluate(self.il[None], self.ir[None], np.asarray(genes, np.int16)[None, None], self.cfg,
+                        self.prior[None], [coupled])[0, 0].astype(int)
 
     # -- source: the driver -------------------------------------------------------------------
     def _drive_idle(self):
@@ -372,7 +392,8 @@ if cocotb:
             il, ir = il_all[y].astype(int), ir_all[y].astype(int)
             await tb.load(il, ir)
             opt, opt_cost = solve(il, ir, cfg)
-            assert int(tb.expected(opt).sum()) == opt_cost, "golden: DP optimum disagrees with evaluate"
+            assert int(tb.expected(opt, coupled=False).sum()) == opt_cost, \
+                "golden: DP optimum disagrees with evaluate"
             genes = [opt]
             for _ in range(3):
                 g = opt.astype(int) + tb.rng.integers(-2, 3, cfg.n_genes) * (tb.rng.random(cfg.n_genes) < 0.3)
@@ -409,6 +430,8 @@ if cocotb:
             genes = np.where(np.arange(cfg.n_genes) % 2 == 0, cfg.disp_max, cfg.disp_min)
         il, ir = np.full(cfg.width, cfg.max_pixel), np.zeros(cfg.width, int)
         await tb.load(il, ir)
+        mid = (cfg.disp_min + cfg.disp_max) // 2  # the farthest prior: the largest coupling
+        tb.set_coupling(np.where(genes > mid, cfg.disp_min, cfg.disp_max), couple=True)
         segs = tb.expected(genes)
         total = int(segs.sum())
         assert total >= 1 << (cfg.cost_bits - 1), f"worst case {total} leaves bit {cfg.cost_bits - 1} unused"
@@ -467,6 +490,10 @@ CASES = {
     "spacing1": (dict(width=32, spacing=1, lanes=1, w2=300, w3=200), 1, "min", {}),
     "sad": (dict(match="sad", w1=3, w2=40, w3=25, disp_min=-8, disp_max=23, spacing=10, width=200, lanes=10),
             10, None, {}),
+    # census codes and the coupling to a prior citizen (the segment preset's cost), weight 3 capped
+    # at 20, over -4..27, two blocks a segment
+    "census-couple": (dict(algorithm="segment", match="census", w2=4, w3=5, couple_weight=3, couple_cap=20,
+                           disp_min=-4, disp_max=27, spacing=10, width=200, lanes=5), 5, None, {}),
 }
 
 
@@ -479,8 +506,9 @@ def _case(name):
 
 
 #: Icarus builds in a second and runs every case; a Verilator build takes about 30 s, so the default
-#: suite builds it for the paper configuration and the SAD one, the rest in ``make test-all``.
-VERILATOR_DEFAULT = ("paper", "sad")
+#: suite builds it for the paper configuration and the census one with coupling (the segment preset's
+#: cost), the rest in ``make test-all``.
+VERILATOR_DEFAULT = ("paper", "census-couple")
 
 
 def _sim_cases():
