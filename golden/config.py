@@ -280,11 +280,19 @@ class Config:
         return d
 
 
+#: The recommended mode's cost (issue 19): the Hamming distance of 8-bit horizontal census codes of
+#: the smoothed lines (:mod:`golden.census`), ordering and uniqueness violations at 4 (half the
+#: largest Hamming distance of a pixel), and no early stop on the cost (a census cost this low is
+#: reached by no real line; the stall stop and the cap end a line). The exact optimum of this cost
+#: (DP) has a mean bad-2 of 22.8 % on the 9 development pairs against 29.0 % for the paper's squared
+#: differences (``docs/evaluation.md``, the cost study).
+SEGMENT_COST = dict(match="census", w2=4, w3=4, stop_cost_per_pixel=0)
+
 #: Named modes, the paper's first and the recommended one second.
 MODES = {
     "paper": dict(),
     "segment": dict(algorithm="segment", init_sweep=True, seed_prev_line=True, stall_generations=4,
-                    generations=SEGMENT_GENERATION_CAP),
+                    generations=SEGMENT_GENERATION_CAP, **SEGMENT_COST),
 }
 
 

@@ -45,7 +45,8 @@ import numpy as np
 
 from .config import Config
 
-__all__ = ["FRAME_LEAD", "frame_lead", "CAMERA_GAP", "OUT_EXTRA", "sweep_levels", "sum_tree_stages", "active_genes",
+__all__ = ["FRAME_LEAD", "frame_lead", "CAMERA_GAP", "OUT_EXTRA", "sweep_levels", "sum_tree_stages",
+           "active_genes",
            "generation_cycles", "line_cycles", "line_cycle_bound", "camera_line", "frame_cycles",
            "frame_cycle_bound", "frame_fps_bound", "has_model", "cap_for_rate"]
 

@@ -12,7 +12,8 @@ Usage::
 
     .venv/bin/python scripts/cost_study.py [--pairs a,b] [--step K] [--jobs J] [--out FILE.json] TERM...
 
-where a TERM is ``name:key=value,...`` (see :func:`parse_term`). Prints and writes bad-2 per pair.
+where a TERM is ``name:key=value,...`` (see :func:`parse_term`). Prints bad-2 per pair; ``--out``
+appends the run to a JSON list (``docs/cost_study.json`` is the one ``make evaluate`` reports).
 """
 
 from __future__ import annotations
@@ -195,8 +196,11 @@ def main(argv=None):
     for name, k in keys:
         vals = [r["terms"][name][k] for r in reps]
         print(f"  {name} {k}: {np.mean(vals):.2f}  " + " ".join(f"{v:.1f}" for v in vals))
-    if a.out:
-        Path(a.out).write_text(json.dumps(reps, indent=1))
+    if a.out:  # appended to the runs already in the file (docs/cost_study.json feeds the report)
+        out = Path(a.out)
+        runs = json.loads(out.read_text()) if out.exists() else []
+        runs.append({"step": a.step, "terms": a.terms, "pairs": reps})
+        out.write_text(json.dumps(runs, indent=1) + "\n")
 
 
 if __name__ == "__main__":

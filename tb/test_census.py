@@ -10,12 +10,12 @@ import dataclasses
 
 import numpy as np
 import pytest
+from test_smoother import SmootherTB, sample_lines
 
 from common import SIMULATORS, pack, random_pause, run_block
 from golden.census import census
 from golden.config import Config
 from rtl.census import Census
-from test_smoother import SmootherTB, sample_lines
 
 try:
     import cocotb

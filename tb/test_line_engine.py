@@ -105,12 +105,16 @@ def harness(cfg: Config, banks: int = 1):
 def demo_lines(cfg):
     """Smoothed camera lines of the motorcycle pair (left, right) and the matcher's (I_l, I_r)."""
     from accuracy.io import demo_pair
+    from golden.census import census
     from golden.frame import matcher_lines
     from golden.smoother import smooth
 
     left, right, _, _ = demo_pair(cfg)
     il, ir = matcher_lines(left, right, cfg)
-    return smooth(left, cfg.pixel_bits), smooth(right, cfg.pixel_bits), il, ir
+    sl, sr = smooth(left, cfg.pixel_bits), smooth(right, cfg.pixel_bits)
+    if cfg.match == "census":  # the engine's line memories take the codes (the top's census blocks)
+        sl, sr = census(sl, cfg.pixel_bits), census(sr, cfg.pixel_bits)
+    return sl, sr, il, ir
 
 
 def expected_trace(res, k, il, ir, cfg) -> tuple[list, list]:
@@ -337,8 +341,9 @@ OTHER_CONFIGS = {
     "paper-s16-l8-range": ("paper", dict(spacing=16, lanes=8, disp_min=-8, disp_max=40)),
     # the segment GA over 128 levels (0..127: a 128-level sweep, 13-bit disparities) on 160-pixel
     # lines, small enough for Icarus (at spacing 16 and 8 lanes, 20 beats a citizen, Icarus takes
-    # minutes a line; that grid runs on Verilator above)
-    "segment-wide-160": ("segment", dict(width=160, height=120, disp_max=127)),
+    # minutes a line; that grid runs on Verilator above), with the coupling to the seed (issue 19)
+    "segment-wide-160": ("segment", dict(width=160, height=120, disp_max=127, couple_weight=2,
+                                         couple_cap=16)),
 }
 
 
