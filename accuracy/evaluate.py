@@ -89,7 +89,7 @@ ABLATIONS = [
      {"match": "ssd", "w2": 256, "w3": 256, "stop_cost_per_pixel": 16}),
     ("SAD", "absolute differences instead of census (w2 = w3 = 16, stop below 4 per pixel)",
      {"match": "sad", "w2": 16, "w3": 16, "stop_cost_per_pixel": 4}),
-    ("coupling 1/8", "each gene also costs min(1 x |d_i - seed_i|, 8), the seed's gene one line up",
+    ("coupling 1/8", "each gene also costs min(1 x abs(d_i - seed_i), 8), seed_i the seed's gene one line up",
      {"couple_weight": 1, "couple_cap": 8}),
     ("no stall stop", "all 100 generations unless the cost falls below the threshold",
      {"stall_generations": 0}),
@@ -573,8 +573,36 @@ def _pair_section(r: dict) -> list[str]:
     return out
 
 
-def render(rep: dict) -> str:
-    """docs/evaluation.md."""
+def cost_study_section(study: list, rep: dict) -> list[str]:
+    """The cost study (``scripts/cost_study.py``, ``docs/cost_study.json``): bad-2 of the exact
+    optimum (DP) of each candidate cost on every pair, against SGBM with its holes counted as bad."""
+    sgbm = {r["name"]: r["methods"]["StereoSGBM"]["bad2"] for r in rep["pairs"]}
+    out = ["## Cost study: the exact optimum of candidate costs (issue 19)", "",
+           "`scripts/cost_study.py` (the commands are in `docs/cost_study.json`): every pair at its fitted "
+           "range, the exact optimum (DP over the same linear spline, `golden/dp.py`) of each candidate "
+           "cost, so the best any search could do with it. A coupled cost adds per gene "
+           "min(lambda x abs(d_i - p_i), cap), p the previous line's optimum (lines top to bottom, so each "
+           "setting is a chain of lines, as the hardware runs it). Bad-2 %; the last column counts the "
+           "pairs at or below SGBM with its holes counted as bad (this report's).", ""]
+    for run in study:
+        names = [p["name"] for p in run["pairs"]]
+        heads = ["cost", "coupling"] + names + ["mean", "<= SGBM"]
+        rows = []
+        for t in run["terms"]:
+            for key in run["pairs"][0]["terms"][t["name"]]:
+                a, c = key.split("/")
+                vals = [p["terms"][t["name"]][key] for p in run["pairs"]]
+                wins = sum(v <= sgbm[n] for v, n in zip(vals, names) if n in sgbm)
+                row = {"cost": t["desc"], "coupling": "none" if a == "0" else f"min({a} x abs(d - p), {c})",
+                       "mean": f"{np.mean(vals):.2f}", "<= SGBM": f"{wins} of {len(vals)}"}
+                row.update({n: f"{v:.1f}" for n, v in zip(names, vals)})
+                rows.append(row)
+        out += [f"On {every(run['step'])}:", "", table(rows, heads, heads), ""]
+    return out
+
+
+def render(rep: dict, study: list | None = None) -> str:
+    """docs/evaluation.md (with the cost study ``study`` when given)."""
     n = len(rep["pairs"])
     first = rep["pairs"][0]
     parts = ["# Accuracy on the development pairs", "",
@@ -626,6 +654,8 @@ def render(rep: dict) -> str:
                   "line, so the best any search could do with that term:", "",
                   table(t["rows"], ["term", "w2=w3", "bad1", "bad2", "bad4", "mae"],
                         ["matching term", "w2 = w3", "bad-1 %", "bad-2 %", "bad-4 %", "MAE px"]), ""]
+    if study:
+        parts += cost_study_section(study, rep)
     return "\n".join(parts).rstrip() + "\n"
 
 
@@ -634,7 +664,9 @@ def write_report(out_dir: str, rep: dict, readme: str | None = None) -> None:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     (out / "evaluation.json").write_text(json.dumps(rep, indent=2) + "\n")
-    (out / "evaluation.md").write_text(render(rep))
+    study_file = out / "cost_study.json"
+    study = json.loads(study_file.read_text()) if study_file.is_file() else None
+    (out / "evaluation.md").write_text(render(rep, study))
     if readme:
         update_readme(Path(readme), rep)
 

@@ -77,6 +77,22 @@ def parse_term(text: str) -> dict:
     return t
 
 
+def describe(t: dict) -> str:
+    """The matching term and weights of a parsed term, in words (the report's row label)."""
+    parts = []
+    if t["ssd"] or t["sad"]:
+        kind = "SAD" if t["sad"] else "SSD"
+        if t["hp"]:
+            kind += f" of the line less its {2 * t['hp'] + 1}-pixel mean"
+        if t["trunc"]:
+            kind += f" truncated at {t['trunc']}"
+        w = t["sad"] or t["ssd"]
+        parts.append(kind if w == 1 else f"{w} x {kind}")
+    if t["cen"]:
+        parts.append(f"{t['cen']} x census Hamming ({2 * t['cr']} bits)")
+    return " + ".join(parts) + f"; w2 = w3 = {t['P']}"
+
+
 def volumes(il: np.ndarray, ir: np.ndarray, cfg, t: dict):
     """A function y -> vol (W, levels) of the matching term ``t`` on line y."""
     lv = np.arange(cfg.disp_min, cfg.disp_max + 1)
@@ -199,7 +215,8 @@ def main(argv=None):
     if a.out:  # appended to the runs already in the file (docs/cost_study.json feeds the report)
         out = Path(a.out)
         runs = json.loads(out.read_text()) if out.exists() else []
-        runs.append({"step": a.step, "terms": a.terms, "pairs": reps})
+        runs.append({"step": a.step, "terms": [{"name": t["name"], "spec": spec, "desc": describe(t)}
+                                               for t, spec in zip(terms, a.terms)], "pairs": reps})
         out.write_text(json.dumps(runs, indent=1) + "\n")
 
 
