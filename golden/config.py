@@ -38,7 +38,7 @@ MATCHES = ("ssd", "sad", "census")
 
 #: Generation cap of the recommended (segment) mode: the largest cap whose frame bound
 #: (:func:`golden.cycles.frame_cycle_bound`) keeps 30 frames per second at 100 MHz with a margin
-#: (14: 3,192,167 cycles, 31.3 fps; 15 would give 29.9). See ``docs/throughput.md``.
+#: (14: 3,192,172 cycles, 31.3 fps; 15 would give 29.9). See ``docs/throughput.md``.
 SEGMENT_GENERATION_CAP = 14
 
 
@@ -69,7 +69,16 @@ class Config:
         weights. w2 = w3 = 256 charge a violation like an intensity error of 16 grey levels, the
         size of a clear mismatch on the 5-pixel-smoothed line; at that weight the exact optimum of
         the cost (dynamic programming over the same spline) has the lowest bad-2 error of the
-        weights tried (64, 256, 1024); see ``docs/evaluation.md``.
+        weights tried (64, 256, 1024); see ``docs/evaluation.md``. ``match="census"`` (the segment
+        preset, :data:`SEGMENT_COST`) matches 8-bit horizontal census codes of the smoothed lines by
+        their Hamming distance (:mod:`golden.census`), robust to the cameras' exposure and gain.
+
+    Coupling to the line before (segment GA, issue 19)
+        ``couple_weight`` > 0 adds to each gene of a seeded line ``min(couple_weight x |d_i - p_i|,
+        couple_cap)``, p the seed (the previous line's result): SGM's truncated smoothness term
+        between control points one line apart (:func:`golden.fitness.coupling`). Off in both
+        presets: on the exact optimum it gains 1.7 points of bad-2 with the squared differences, and
+        its measurement with the census cost is in ``docs/evaluation.md``.
 
     Stopping and selection (section 3.1)
         The paper stops when a citizen's cost falls below "a predetermined threshold" and keeps a
@@ -103,11 +112,13 @@ class Config:
 
             line_bound  = 1 + (L + 1) * II + 2 * (D + 1) + width // lanes + 4 + generations * gen_max
             gen_max     = a + 1 + (population - 2) * max(II, a + 2) + II + D + 1 + T + 2
-            frame_bound = 7 + width + height * line_bound
+            frame_bound = lead + width + height * line_bound
+            lead        = 7, plus pixel_bits // 2 + 1 with match="census" (the census blocks)
 
         The recommended mode (640x480, 20 lanes, 64 levels, 10 citizens, 32 genes) has gen_max = 322
         and line_bound = 2,141 + 322 x generations; its cap of 14 generations gives 6,649 cycles a
-        line and 3,192,167 a frame: 31.3 frames per second at 100 MHz, whatever the cameras see.
+        line and 3,192,172 a frame (lead 12 with the census cost): 31.3 frames per second at
+        100 MHz, whatever the cameras see.
     """
 
     mode: str = "paper"

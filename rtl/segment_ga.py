@@ -209,6 +209,10 @@ class SegmentGA:
                           c_sc[g].eq(sb[g])]
             return stmts
 
+        def below_stop(cost):
+            """cost < the stop threshold; never, with a threshold of 0 (no comparison to build)."""
+            return cost < cfg.stop_threshold if cfg.stop_threshold else Const(0)
+
         # UPDATE: the elite takes the winning active genes and their segment costs, then the sum
         changed = Signal()
         stall = Signal(range(cfg.generations + 2))
@@ -217,7 +221,7 @@ class SegmentGA:
         new_stall = Mux(changed, 0, stall + 1)
         stalled = (new_stall >= cfg.stall_generations) if cfg.stall_generations else Const(0)
         upd_done = st.UPDATE & (upd == UpdateStep.SUM + stages)
-        finish_upd = upd_done & ((total < cfg.stop_threshold) | (d.gen == cfg.generations) | stalled)
+        finish_upd = upd_done & (below_stop(total) | (d.gen == cfg.generations) | stalled)
         with m.If(st.UPDATE):
             with m.If(upd == UpdateStep.TAKE):
                 for par in (0, 1):
@@ -239,10 +243,10 @@ class SegmentGA:
         m.d.comb += d.op_done.eq(upd_done)
 
         base_done = st.BASE & (d.collected == 1)
-        m.d.comb += cond.finish.eq(Mux(st.BASE, base_total < cfg.stop_threshold, finish_upd))
+        m.d.comb += cond.finish.eq(Mux(st.BASE, below_stop(base_total), finish_upd))
         with m.If(base_done):
             m.d.sync += d.best_cost.eq(base_total)
-            with m.If(base_total >= cfg.stop_threshold):
+            with m.If(~below_stop(base_total)):
                 m.d.sync += new_generation()
         m.d.comb += cond.collected.eq(Mux(st.SWEEP, d.collected == levels,
                                           Mux(st.BASE, d.collected == 1, d.collected == p_count - 1)))

@@ -53,8 +53,11 @@ class Top(wiring.Component):
     The segment GA seeds every matched line from the one matched before it, except the first of a
     frame.
 
+    With ``match="census"`` a census block (:class:`rtl.census.Census`) behind each smoother turns
+    the smoothed pixels into census codes, which the line memories hold instead.
+
     Latency: a selected line reaches the line memories 3 cycles behind the camera (the smoothers'
-    latency) and is started (``line_start``) once its last pixel is in and the engine is idle; its
+    latency; with the census blocks R + 1 = 5 more) and is started (``line_start``) once its last pixel is in and the engine is idle; its
     W/lanes beats end with ``line_done``, which ``line_cycles`` counts from ``line_start``. Measured on
     the motorcycle pair at 640 pixels and 20 lanes (README): the paper's GA about 47,300 cycles per line
     with 100 generations (715 with an early stop after generation 1), the segment GA about 5,300
