@@ -166,7 +166,8 @@ class Config:
                   f"{name} must be a positive integer, not {v!r}")
         check(self.algorithm in ("paper", "segment"),
               f"algorithm must be 'paper' or 'segment', not {self.algorithm!r}")
-        check(self.match in MATCHES, f"match must be {', '.join(map(repr, MATCHES))}, not {self.match!r}")
+        check(self.match in MATCHES,
+              f"match must be {', '.join(map(repr, MATCHES[:-1]))} or {MATCHES[-1]!r}, not {self.match!r}")
         check(self.match != "census" or self.pixel_bits % 2 == 0,
               f"match 'census' needs an even pixel_bits (one code bit per neighbour), not {self.pixel_bits}")
         check(self.width % self.spacing == 0,
