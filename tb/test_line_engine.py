@@ -117,8 +117,9 @@ def demo_lines(cfg):
     return sl, sr, il, ir
 
 
-def expected_trace(res, k, il, ir, cfg) -> tuple[list, list]:
-    """Golden costs in the order the engine evaluates citizens, and a (generation, citizen) label each."""
+def expected_trace(res, k, il, ir, cfg, prior=None) -> tuple[list, list]:
+    """Golden costs in the order the engine evaluates citizens, and a (generation, citizen) label each;
+    ``prior``: the seed a seeded line's costs couple to (``couple_weight``)."""
     costs, where = [], []
     gens = int(res.generations[k])
     if cfg.algorithm == "paper":
@@ -130,7 +131,8 @@ def expected_trace(res, k, il, ir, cfg) -> tuple[list, list]:
     if cfg.init_sweep:
         levels = np.arange(cfg.disp_min, cfg.disp_max + 1, cfg.sweep_step)
         sweep = np.broadcast_to(levels[None, :, None], (1, len(levels), cfg.n_genes))
-        for v, cost in zip(levels, total(il[None], ir[None], sweep, cfg)[0]):
+        seed = None if prior is None else np.asarray(prior, np.int16).reshape(1, -1)
+        for v, cost in zip(levels, total(il[None], ir[None], sweep, cfg, seed)[0]):
             costs.append(int(cost))
             where.append(f"sweep level {v}")
     costs.append(int(res.citizen_costs[k, 0, 0]) if gens else int(res.cost[k]))
@@ -202,9 +204,9 @@ async def read_results(dut, cfg):
             "cycles": int(dut.cycles.value), "draws": int(dut.draws.value)}
 
 
-def compare(y, got, res, k, il, ir, cfg, corrupt=False):
+def compare(y, got, res, k, il, ir, cfg, corrupt=False, prior=None):
     """Raise AssertionError naming the first divergence between the engine and the golden model."""
-    costs, where = expected_trace(res, k, il, ir, cfg)
+    costs, where = expected_trace(res, k, il, ir, cfg, prior)
     if corrupt:
         costs = list(costs)
         costs[len(costs) // 2] += 1
@@ -253,7 +255,8 @@ async def run_lines(dut, ys, seeded_first=False, gap=0, corrupt=False, reload=Tr
             await load_line(dut, cfg, sl[y], sr[y])
         await run_line(dut, cfg, y, seeded, frame_seed, limit=400_000 * (gap + 1))
         got = await read_results(dut, cfg)
-        compare(y, got, res, 0, il[y], ir[y], cfg, corrupt=corrupt and j == len(ys) - 1)
+        compare(y, got, res, 0, il[y], ir[y], cfg, corrupt=corrupt and j == len(ys) - 1,
+                prior=prev[0] if seeded and prev is not None else None)
         if cfg.algorithm == "segment" and gap == 0:  # the cycle model assumes the FIFO keeps ahead
             model = line_cycles(cfg, int(res.generations[0]), seeded)
             assert got["cycles"] == model, (f"line {y}: {got['cycles']} cycles, the cycle model "
