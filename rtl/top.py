@@ -57,11 +57,12 @@ class Top(wiring.Component):
     the smoothed pixels into census codes, which the line memories hold instead.
 
     Latency: a selected line reaches the line memories 3 cycles behind the camera (the smoothers'
-    latency; with the census blocks R + 1 = 5 more) and is started (``line_start``) once its last pixel is in and the engine is idle; its
-    W/lanes beats end with ``line_done``, which ``line_cycles`` counts from ``line_start``. Measured on
-    the motorcycle pair at 640 pixels and 20 lanes (README): the paper's GA about 47,300 cycles per line
-    with 100 generations (715 with an early stop after generation 1), the segment GA about 5,300
-    (median), i.e. 4.55 and 38.2 frames per second of 480 lines at 100 MHz.
+    latency; with the census blocks R + 1 = 5 more) and is started (``line_start``) once its last
+    pixel is in and the engine is idle; its W/lanes beats end with ``line_done``, which
+    ``line_cycles`` counts from ``line_start``. Measured on the motorcycle pair at 640 pixels and 20
+    lanes (README): the paper's GA about 47,300 cycles per line with 100 generations (715 with an
+    early stop after generation 1), the segment GA about 5,300 (median), i.e. 4.55 and 38.2 frames
+    per second of 480 lines at 100 MHz.
 
     Throughput: one matched line per engine run; the next selected line is loaded into the other
     line-memory pair while one is matched, and ``line_ready`` paces the cameras. Dropped lines cost
