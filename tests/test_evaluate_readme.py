@@ -28,7 +28,8 @@ def test_readme_table_is_generated_from_the_report():
 def test_docs_report_every_pair_with_a_small_picture():
     rep = json.loads((ROOT / "docs" / "evaluation.json").read_text())
     md = (ROOT / "docs" / "evaluation.md").read_text()
-    assert md == evaluate.render(rep)
+    study = json.loads((ROOT / "docs" / "cost_study.json").read_text())
+    assert md == evaluate.render(rep, study)
     for r in rep["pairs"]:
         png = ROOT / "docs" / r["picture"]
         assert png.is_file() and png.stat().st_size < evaluate.PICTURE_BYTES, png
