@@ -36,10 +36,14 @@ SEGMENT_STEPS = (
 #: (about 47,300 cycles a line, 4.55 frames per second on one engine at 100 MHz); three engines on
 #: independent lines give the paper's upper figure of 11 fps and more. See ``docs/throughput.md``.
 PAPER_ENGINES = 3
+#: Matching terms: squared or absolute differences of the smoothed pixels, or the Hamming distance of
+#: their horizontal census codes (:mod:`golden.census`).
+MATCHES = ("ssd", "sad", "census")
+
 
 #: Generation cap of the recommended (segment) mode: the largest cap whose frame bound
 #: (:func:`golden.cycles.frame_cycle_bound`) keeps 30 frames per second at 100 MHz with a margin
-#: (14: 3,192,167 cycles, 31.3 fps; 15 would give 29.9). See ``docs/throughput.md``.
+#: (14: 3,192,172 cycles, 31.3 fps; 15 would give 29.9). See ``docs/throughput.md``.
 SEGMENT_GENERATION_CAP = 14
 
 
@@ -70,7 +74,16 @@ class Config:
         weights. w2 = w3 = 256 charge a violation like an intensity error of 16 grey levels, the
         size of a clear mismatch on the 5-pixel-smoothed line; at that weight the exact optimum of
         the cost (dynamic programming over the same spline) has the lowest bad-2 error of the
-        weights tried (64, 256, 1024); see ``docs/evaluation.md``.
+        weights tried (64, 256, 1024); see ``docs/evaluation.md``. ``match="census"`` (the segment
+        preset, :data:`SEGMENT_COST`) matches 8-bit horizontal census codes of the smoothed lines by
+        their Hamming distance (:mod:`golden.census`), robust to the cameras' exposure and gain.
+
+    Coupling to the line before (segment GA, issue 19)
+        ``couple_weight`` > 0 adds to each gene of a seeded line ``min(couple_weight x |d_i - p_i|,
+        couple_cap)``, p the seed (the previous line's result): SGM's truncated smoothness term
+        between control points one line apart (:func:`golden.fitness.coupling`). Off in both
+        presets: on the exact optimum it gains 1.7 points of bad-2 with the squared differences, and
+        its measurement with the census cost is in ``docs/evaluation.md``.
 
     Stopping and selection (section 3.1)
         The paper stops when a citizen's cost falls below "a predetermined threshold" and keeps a
@@ -108,11 +121,13 @@ class Config:
 
             line_bound  = 1 + (L + 1) * II + 2 * (D + 1) + width // lanes + 4 + generations * gen_max
             gen_max     = a + 1 + (population - 2) * max(II, a + 2) + II + D + 1 + T + 2
-            frame_bound = 7 + width + height * line_bound
+            frame_bound = lead + width + height * line_bound
+            lead        = 7, plus pixel_bits // 2 + 1 with match="census" (the census blocks)
 
         The recommended mode (640x480, 20 lanes, 64 levels, 10 citizens, 32 genes) has gen_max = 322
         and line_bound = 2,141 + 322 x generations; its cap of 14 generations gives 6,649 cycles a
-        line and 3,192,167 a frame: 31.3 frames per second at 100 MHz, whatever the cameras see.
+        line and 3,192,172 a frame (lead 12 with the census cost): 31.3 frames per second at
+        100 MHz, whatever the cameras see.
     """
 
     mode: str = "paper"
@@ -148,6 +163,8 @@ class Config:
     # issue 17, paper mode at camera rate: line engines side by side in the Top, each on its own
     # lines (round robin over the matched lines); the results do not depend on it
     engines: int = 1
+    couple_weight: int = 0
+    couple_cap: int = 0
 
     def __post_init__(self):
         def check(ok, msg):
@@ -162,7 +179,10 @@ class Config:
                   f"{name} must be a positive integer, not {v!r}")
         check(self.algorithm in ("paper", "segment"),
               f"algorithm must be 'paper' or 'segment', not {self.algorithm!r}")
-        check(self.match in ("ssd", "sad"), f"match must be 'ssd' or 'sad', not {self.match!r}")
+        check(self.match in MATCHES,
+              f"match must be {', '.join(map(repr, MATCHES[:-1]))} or {MATCHES[-1]!r}, not {self.match!r}")
+        check(self.match != "census" or self.pixel_bits % 2 == 0,
+              f"match 'census' needs an even pixel_bits (one code bit per neighbour), not {self.pixel_bits}")
         check(self.width % self.spacing == 0,
               f"width {self.width} must be a multiple of the control-point spacing {self.spacing}")
         check(self.n_genes >= 2, f"need at least 2 control points, width/spacing = {self.n_genes}")
@@ -180,7 +200,7 @@ class Config:
         check(0 <= self.p_crossover <= 100 and 0 <= self.p_mutation <= 100,
               "p_crossover and p_mutation are percentages 0..100")
         for name in ("w1", "w2", "w3", "stop_cost_per_pixel", "good_cost_per_pixel",
-                     "stall_generations"):
+                     "stall_generations", "couple_weight", "couple_cap"):
             v = getattr(self, name)
             check(isinstance(v, int) and v >= 0, f"{name} must be a non-negative integer, not {v!r}")
         check(self.fifo_depth >= 8000, f"fifo_depth must hold at least 8000 bytes, not {self.fifo_depth}")
@@ -191,6 +211,11 @@ class Config:
         check(self.engines == 1 or (self.algorithm == "paper" or not self.seed_prev_line),
               f"{self.engines} line engines need independent lines: the segment GA seeds each line "
               "from the one before (seed_prev_line), so it runs on one engine")
+        check(self.couple_weight == 0 or self.algorithm == "segment",
+              "couple_weight needs the segment GA (it couples a line to the line it seeds from)")
+        check((self.couple_weight == 0) == (self.couple_cap == 0),
+              f"couple_weight and couple_cap are both 0 or both positive, not {self.couple_weight} and "
+              f"{self.couple_cap}")
         check(self.mode in MODES or self.mode == "custom",
               f"unknown mode {self.mode!r}; modes are {', '.join(MODES)}")
 
@@ -222,9 +247,9 @@ class Config:
     # ---- widths (derived once, read by RTL and testbenches) ---------------------------------
     @property
     def max_pixel_error(self) -> int:
-        """Largest matching term of one pixel."""
+        """Largest matching term of one pixel (census: every code bit differs)."""
         e = self.max_pixel
-        return self.w1 * (e * e if self.match == "ssd" else e)
+        return self.w1 * {"ssd": e * e, "sad": e, "census": self.pixel_bits}[self.match]
 
     @property
     def max_pixel_cost(self) -> int:
@@ -233,12 +258,17 @@ class Config:
         return self.max_pixel_error + max(self.w2, self.w3)
 
     @property
+    def max_couple(self) -> int:
+        """Largest coupling term of one gene: min(couple_weight x the widest gene difference, cap)."""
+        return min(self.couple_weight * (self.disp_levels - 1), self.couple_cap)
+
+    @property
     def max_segment_cost(self) -> int:
-        return self.spacing * self.max_pixel_cost
+        return self.spacing * self.max_pixel_cost + self.max_couple
 
     @property
     def max_cost(self) -> int:
-        return self.width * self.max_pixel_cost
+        return self.width * self.max_pixel_cost + self.n_genes * self.max_couple
 
     @property
     def segment_cost_bits(self) -> int:
@@ -279,11 +309,19 @@ class Config:
         return d
 
 
+#: The recommended mode's cost (issue 19): the Hamming distance of 8-bit horizontal census codes of
+#: the smoothed lines (:mod:`golden.census`), ordering and uniqueness violations at 4 (half the
+#: largest Hamming distance of a pixel), and no early stop on the cost (a census cost this low is
+#: reached by no real line; the stall stop and the cap end a line). The exact optimum of this cost
+#: (DP) has a mean bad-2 of 22.8 % on the 9 development pairs against 29.0 % for the paper's squared
+#: differences (``docs/evaluation.md``, the cost study).
+SEGMENT_COST = dict(match="census", w2=4, w3=4, stop_cost_per_pixel=0)
+
 #: Named modes, the paper's first and the recommended one second.
 MODES = {
     "paper": dict(engines=PAPER_ENGINES),
     "segment": dict(algorithm="segment", init_sweep=True, seed_prev_line=True, stall_generations=4,
-                    generations=SEGMENT_GENERATION_CAP),
+                    generations=SEGMENT_GENERATION_CAP, **SEGMENT_COST),
 }
 
 

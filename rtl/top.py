@@ -10,6 +10,7 @@ from amaranth.lib.wiring import In, Out
 
 from golden.config import Config
 
+from .census import Census
 from .common import strobe
 from .line_engine import LineEngine, disparity_layout
 from .smoother import Smoother
@@ -77,14 +78,18 @@ class Top(wiring.Component):
     result is the same on any engine. ``line_ready`` is the free pair of the engine the next
     matched line goes to; ``busy``: any engine is matching.
 
+    With ``match="census"`` a census block (:class:`rtl.census.Census`) behind each smoother turns
+    the smoothed pixels into census codes, which the line memories hold instead.
+
     Latency: a selected line reaches the line memories 3 cycles behind the camera (the smoothers'
-    latency) and is started (``line_start``) once its last pixel is in and the engine is idle; its
-    W/lanes beats end with ``line_done``, which ``line_cycles`` counts from ``line_start``. Measured on
-    the motorcycle pair at 640 pixels and 20 lanes (README): the paper's GA about 47,300 cycles per line
-    with 100 generations (715 with an early stop after generation 1), the segment GA about 5,300
-    (median), i.e. 4.55 (one engine; 13.6 on the paper preset's three) and 38.2 frames per second
-    of 480 lines at 100 MHz. With several engines a line may also wait in its engine's OUT for its
-    turn on ``disp``; ``line_cycles`` includes that wait.
+    latency; with the census blocks R + 1 = 5 more) and is started (``line_start``) once its last
+    pixel is in and the engine is idle; its W/lanes beats end with ``line_done``, which
+    ``line_cycles`` counts from ``line_start``. Measured on the motorcycle pair at 640 pixels and 20
+    lanes (README): the paper's GA about 47,300 cycles per line with 100 generations (715 with an
+    early stop after generation 1), the segment GA about 5,300 (median), i.e. 4.55 (one engine; 13.6
+    on the paper preset's three) and 38.2 frames per second of 480 lines at 100 MHz. With several
+    engines a line may also wait in its engine's OUT for its turn on ``disp``; ``line_cycles``
+    includes that wait.
 
     Throughput: one matched line per engine run (with ``cfg.engines`` engines, that many at once:
     the paper mode's frame is about 480 / engines times its median line); the next selected line is
@@ -121,14 +126,9 @@ class Top(wiring.Component):
             return self._elaborate_engines()
         m = Module()
         cfg = self._cfg
-        m.submodules.smooth_left = sl = Smoother(cfg)
-        m.submodules.smooth_right = sr = Smoother(cfg)
+        sl, sr = self._front_end(m)
         m.submodules.engine = eng = LineEngine(cfg, banks=2, camera_order=True)
         wiring.connect(m, wiring.flipped(self.rnd), eng.rnd)
-        for cam, smoother in ((self.cam_left, sl), (self.cam_right, sr)):
-            m.d.comb += [smoother.i.valid.eq(cam.valid), smoother.i.payload.pixel.eq(cam.payload.pixel),
-                         smoother.i.payload.first.eq(cam.payload.first),
-                         smoother.i.payload.last.eq(cam.payload.last)]
         m.d.comb += [self.rnd_level.eq(eng.rnd_level), self.rnd_almost_empty.eq(eng.rnd_almost_empty),
                      self.line_ready.eq(eng.line_ready)]
 
@@ -212,6 +212,24 @@ class Top(wiring.Component):
         return m
 
     # ---- issue 17: several line engines on independent lines (paper mode) ------------------------
+    def _front_end(self, m):
+        """The cameras into the smoothers and, with ``match="census"``, the census blocks behind
+        them; returns the (left, right) blocks whose ``o`` streams feed the line memories."""
+        cfg = self._cfg
+        m.submodules.smooth_left = smooth_l = Smoother(cfg)
+        m.submodules.smooth_right = smooth_r = Smoother(cfg)
+        sl, sr = smooth_l, smooth_r  # what the line memories take: smoothed pixels, or their census
+        if cfg.match == "census":
+            m.submodules.census_left = sl = Census(cfg)
+            m.submodules.census_right = sr = Census(cfg)
+            wiring.connect(m, smooth_l.o, sl.i)
+            wiring.connect(m, smooth_r.o, sr.i)
+        for cam, smoother in ((self.cam_left, smooth_l), (self.cam_right, smooth_r)):
+            m.d.comb += [smoother.i.valid.eq(cam.valid), smoother.i.payload.pixel.eq(cam.payload.pixel),
+                         smoother.i.payload.first.eq(cam.payload.first),
+                         smoother.i.payload.last.eq(cam.payload.last)]
+        return sl, sr
+
     def _elaborate_engines(self):
         """The Top with ``cfg.engines`` line engines: the matched lines go to the engines in turn
         (the k-th matched line of the frame to engine k mod E), each into that engine's own pair of
@@ -226,8 +244,7 @@ class Top(wiring.Component):
         cfg = self._cfg
         n_eng = cfg.engines
         beats_per_line = cfg.width // cfg.lanes
-        m.submodules.smooth_left = sl = Smoother(cfg)
-        m.submodules.smooth_right = sr = Smoother(cfg)
+        sl, sr = self._front_end(m)
         engs = []
         for e in range(n_eng):
             m.submodules[f"engine{e}"] = eng = LineEngine(cfg, banks=2, camera_order=True, out_hold=True)
@@ -236,10 +253,6 @@ class Top(wiring.Component):
             m.d.comb += [self.rnd_level[e].eq(eng.rnd_level),
                          self.rnd_almost_empty[e].eq(eng.rnd_almost_empty),
                          eng.seeded.eq(0)]  # independent lines: no seed (Config refuses seed_prev_line)
-        for cam, smoother in ((self.cam_left, sl), (self.cam_right, sr)):
-            m.d.comb += [smoother.i.valid.eq(cam.valid), smoother.i.payload.pixel.eq(cam.payload.pixel),
-                         smoother.i.payload.first.eq(cam.payload.first),
-                         smoother.i.payload.last.eq(cam.payload.last)]
 
         def next_engine(e):
             return Mux(e == n_eng - 1, 0, e + 1)

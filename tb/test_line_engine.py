@@ -105,16 +105,21 @@ def harness(cfg: Config, banks: int = 1):
 def demo_lines(cfg):
     """Smoothed camera lines of the motorcycle pair (left, right) and the matcher's (I_l, I_r)."""
     from accuracy.io import demo_pair
+    from golden.census import census
     from golden.frame import matcher_lines
     from golden.smoother import smooth
 
     left, right, _, _ = demo_pair(cfg)
     il, ir = matcher_lines(left, right, cfg)
-    return smooth(left, cfg.pixel_bits), smooth(right, cfg.pixel_bits), il, ir
+    sl, sr = smooth(left, cfg.pixel_bits), smooth(right, cfg.pixel_bits)
+    if cfg.match == "census":  # the engine's line memories take the codes (the top's census blocks)
+        sl, sr = census(sl, cfg.pixel_bits), census(sr, cfg.pixel_bits)
+    return sl, sr, il, ir
 
 
-def expected_trace(res, k, il, ir, cfg) -> tuple[list, list]:
-    """Golden costs in the order the engine evaluates citizens, and a (generation, citizen) label each."""
+def expected_trace(res, k, il, ir, cfg, prior=None) -> tuple[list, list]:
+    """Golden costs in the order the engine evaluates citizens, and a (generation, citizen) label each;
+    ``prior``: the seed a seeded line's costs couple to (``couple_weight``)."""
     costs, where = [], []
     gens = int(res.generations[k])
     if cfg.algorithm == "paper":
@@ -126,7 +131,8 @@ def expected_trace(res, k, il, ir, cfg) -> tuple[list, list]:
     if cfg.init_sweep:
         levels = np.arange(cfg.disp_min, cfg.disp_max + 1, cfg.sweep_step)
         sweep = np.broadcast_to(levels[None, :, None], (1, len(levels), cfg.n_genes))
-        for v, cost in zip(levels, total(il[None], ir[None], sweep, cfg)[0]):
+        seed = None if prior is None else np.asarray(prior, np.int16).reshape(1, -1)
+        for v, cost in zip(levels, total(il[None], ir[None], sweep, cfg, seed)[0]):
             costs.append(int(cost))
             where.append(f"sweep level {v}")
     costs.append(int(res.citizen_costs[k, 0, 0]) if gens else int(res.cost[k]))
@@ -198,9 +204,9 @@ async def read_results(dut, cfg):
             "cycles": int(dut.cycles.value), "draws": int(dut.draws.value)}
 
 
-def compare(y, got, res, k, il, ir, cfg, corrupt=False):
+def compare(y, got, res, k, il, ir, cfg, corrupt=False, prior=None):
     """Raise AssertionError naming the first divergence between the engine and the golden model."""
-    costs, where = expected_trace(res, k, il, ir, cfg)
+    costs, where = expected_trace(res, k, il, ir, cfg, prior)
     if corrupt:
         costs = list(costs)
         costs[len(costs) // 2] += 1
@@ -249,7 +255,8 @@ async def run_lines(dut, ys, seeded_first=False, gap=0, corrupt=False, reload=Tr
             await load_line(dut, cfg, sl[y], sr[y])
         await run_line(dut, cfg, y, seeded, frame_seed, limit=400_000 * (gap + 1))
         got = await read_results(dut, cfg)
-        compare(y, got, res, 0, il[y], ir[y], cfg, corrupt=corrupt and j == len(ys) - 1)
+        compare(y, got, res, 0, il[y], ir[y], cfg, corrupt=corrupt and j == len(ys) - 1,
+                prior=prev[0] if seeded and prev is not None else None)
         if cfg.algorithm == "segment" and gap == 0:  # the cycle model assumes the FIFO keeps ahead
             model = line_cycles(cfg, int(res.generations[0]), seeded)
             assert got["cycles"] == model, (f"line {y}: {got['cycles']} cycles, the cycle model "
@@ -337,8 +344,9 @@ OTHER_CONFIGS = {
     "paper-s16-l8-range": ("paper", dict(spacing=16, lanes=8, disp_min=-8, disp_max=40)),
     # the segment GA over 128 levels (0..127: a 128-level sweep, 13-bit disparities) on 160-pixel
     # lines, small enough for Icarus (at spacing 16 and 8 lanes, 20 beats a citizen, Icarus takes
-    # minutes a line; that grid runs on Verilator above)
-    "segment-wide-160": ("segment", dict(width=160, height=120, disp_max=127)),
+    # minutes a line; that grid runs on Verilator above), with the coupling to the seed (issue 19)
+    "segment-wide-160": ("segment", dict(width=160, height=120, disp_max=127, couple_weight=2,
+                                         couple_cap=16)),
 }
 
 
