@@ -37,6 +37,7 @@ class CosimRecord:
     lines: list = field(default_factory=list)       # line indices, in the order they finished
     stats: dict = field(default_factory=dict)       # line -> (cycles, generations, best cost, done at)
     frame_cycles: int = 0
+    resets: list = field(default_factory=list)      # frame cycles at which a +reset_at fault reset all
     wall_s: float = 0.0            # the simulation run, build excluded
     build_s: float = 0.0
 
@@ -158,6 +159,12 @@ def parse(path: Path, cfg: Config) -> CosimRecord:
             rec.stats[y] = tuple(int(v) for v in f[1:5])
         elif kind == "F":
             rec.frame_cycles = int(f[0])
+        elif kind == "R":  # a reset (the +reset_at fault): a whole frame follows
+            disp[:] = np.iinfo(np.int32).min
+            rec.lines.clear()
+            rec.stats.clear()
+            rec.frame_cycles = 0
+            rec.resets.append(int(f[0]))
     return rec
 
 

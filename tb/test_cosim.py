@@ -143,6 +143,29 @@ def test_cosim_faults_change_timing_only(tmp_path):
     assert cycles[1] > cycles[0], f"the faults did not slow the frame: {cycles}"
 
 
+def test_cosim_reset_mid_frame(tmp_path):
+    """A reset in the middle of a frame, once in the middle of a line's matching and once just after
+    a line's start, while the host refills the random FIFO with that line's bytes: the design starts
+    from nothing again (the frame is sent anew) and every line equals the golden model's, nothing
+    stale from before the reset (the seeding from the previous line, the FIFO's bytes, the line
+    memories), and the frame after the reset takes the undisturbed frame's cycles exactly. The reset
+    points are taken from an undisturbed run of the same lines."""
+    cfg = preset("segment")
+    left, right, _, _ = demo_pair(cfg)
+    sel = range(0, 3)
+    clean = cosim.run(cfg, left, right, sel, 3, "verilator", tmp_path / "clean")
+    done = [clean.stats[y][3] for y in sel]      # the frame cycle of each line's last beat
+    mid_line = done[0] + clean.stats[1][0] // 2  # line 1 half matched (seeded from line 0)
+    refill = done[1] + 8                         # line 2 started, its random bytes arriving
+    for name, at in (("mid-line", mid_line), ("refill", refill)):
+        rec = cosim.run(cfg, left, right, sel, 3, "verilator", tmp_path / name, faults={"reset_at": at})
+        assert rec.resets == [at], (name, rec.resets)
+        _, bad = cosim.check(rec, left, right, cfg, sel, 3)
+        assert bad == [], (name, at, bad[:3])
+        # the frame after the reset is the undisturbed one, to the cycle
+        assert (rec.frame_cycles, rec.stats) == (clean.frame_cycles, clean.stats), name
+
+
 # ---- configurations other than the default (issue 14) ----------------------------------------
 def sim_cli(argv, out, capsys) -> dict:
     """``seeing-eye sim ARGV --out OUT`` in this process; every checked line must equal the golden

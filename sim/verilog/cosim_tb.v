@@ -14,6 +14,9 @@
 // Faults (default none): +starve=N holds the host's random bytes back in about N of 256 cycles (a
 // starved random FIFO), +cam_gap=N leaves about N of 256 camera cycles without a pixel (gaps inside
 // and between lines), both drawn from a xorshift32 seeded by +fault_seed=N; they change timing only.
+// +reset_at=N asserts the reset for 4 cycles when the frame's cycle count reaches N (once): the
+// design, the host generators, the cameras and this record all start again, and the record notes
+// "R N", so that what follows is a whole frame again (the reader drops what came before).
 // The camera sends the lines of one frame in order, each as soon as the design's line_ready allows,
 // one pixel per clock on both cameras at once.
 `timescale 1ns/1ps
@@ -21,7 +24,9 @@ module cosim_tb #(parameter WIDTH = 640, parameter HEIGHT = 480, parameter DISP_
                   parameter PAYLOAD_BITS = 262, parameter GEN_BITS = 7, parameter COST_BITS = 26,
                   parameter LEVEL_BITS = 14);
     reg        clk = 1'b0;
-    reg        rst = 1'b1;
+    reg        por = 1'b1;          // power-on reset
+    reg [2:0]  reset_hold = 3'd0;   // the +reset_at fault's reset, counting down
+    wire       rst = por | (reset_hold != 3'd0);
     reg        run = 1'b0;
     reg        frame_done   /*verilator public_flat_rw*/ = 1'b0;
     reg [31:0] frame_cycles /*verilator public_flat_rw*/ = 32'd0;
@@ -30,14 +35,15 @@ module cosim_tb #(parameter WIDTH = 640, parameter HEIGHT = 480, parameter DISP_
     always #5 clk = ~clk;
     initial begin
         finish_at_end = $test$plusargs("finish");
-        #40 rst = 1'b0;
+        #40 por = 1'b0;
         run = 1'b1;
     end
     reg [7:0] left_img  [0:WIDTH*HEIGHT-1];
     reg [7:0] right_img [0:WIDTH*HEIGHT-1];
     reg [1023:0] left_file, right_file, out_file;
-    integer fd, seed, sel_start, sel_stop, sel_step, n_lines, starve, cam_gap, fault_seed;
+    integer fd, seed, sel_start, sel_stop, sel_step, n_lines, starve, cam_gap, fault_seed, reset_at;
     initial begin
+        if (!$value$plusargs("reset_at=%d", reset_at)) reset_at = 0;
         if (!$value$plusargs("starve=%d", starve)) starve = 0;
         if (!$value$plusargs("cam_gap=%d", cam_gap)) cam_gap = 0;
         if (!$value$plusargs("fault_seed=%d", fault_seed)) fault_seed = 1;
@@ -118,6 +124,18 @@ module cosim_tb #(parameter WIDTH = 640, parameter HEIGHT = 480, parameter DISP_
         .line_done(line_done), .line_cycles(line_cycles), .line_generations(line_generations),
         .line_best_cost(line_best_cost), .busy(busy)
     );
+
+    // ---- the reset fault ----
+    reg reset_fired = 1'b0;
+    always @(posedge clk) begin
+        if (reset_hold != 3'd0)
+            reset_hold <= reset_hold - 3'd1;
+        else if (!por && !reset_fired && reset_at > 0 && frame_cycles == reset_at[31:0]) begin
+            reset_fired <= 1'b1;
+            reset_hold <= 3'd4;
+            $fdisplay(fd, "R %0d", frame_cycles);
+        end
+    end
 
     // ---- the record ----
     always @(posedge clk) begin
