@@ -199,18 +199,28 @@ class LineEngine(wiring.Component):
         sub = Signal(range(max(per_seg, 2)))
         g0, g1 = Signal(signed(cfg.gene_bits)), Signal(signed(cfg.gene_bits))
         nxt = [d.best[k + 1] for k in range(n - 1)] + [d.best[n - 1]]  # d_n holds d_(n-1)
-        m.d.comb += [g0.eq(Array(d.best[k] for k in range(n))[seg_i]), g1.eq(Array(nxt)[seg_i])]
+        # timing (issue 15): g0 and g1 are registers, loaded with the gene pair of the segment
+        # seg_i is about to hold (seg_nx), so the gene select and the multiply behind it are
+        # separate cycles without a cycle more. In LOAD the pair is the first segment's, from the
+        # citizen best is loading (the paper GA's r_data) or from best.
+        seg_nx = Signal.like(seg_i)
+        m.d.comb += seg_nx.eq(seg_i)
+        rev = self._camera_order
+        first_seg, first_sub = (n - 1, per_seg - 1) if rev else (0, 0)
+        src = bank.r_data if paper else d.best
+        with m.If(st.OUT & (d.step == OutStep.LOAD)):
+            m.d.sync += [g0.eq(src[first_seg]), g1.eq(src[min(first_seg + 1, n - 1)])]
+        with m.Else():
+            m.d.sync += [g0.eq(Array(d.best[k] for k in range(n))[seg_nx]), g1.eq(Array(nxt)[seg_nx])]
         # two stages: the gene pair of the beat, then N = d_i * m + (d_(i+1) - d_i) * r per lane
         base = Signal(signed(cfg.disparity_bits))
         delta = Signal(signed(cfg.gene_bits + 1))
         sub_q = Signal.like(sub)
         m.d.sync += [base.eq(g0 * msp), delta.eq(g1 - g0), sub_q.eq(sub)]
         disp = Signal(disparity_layout(cfg))
-        rev = self._camera_order
         for r in range(lanes):
             rr = sub_q * lanes + r if per_seg > 1 else Const(r)
             m.d.sync += disp[lanes - 1 - r if rev else r].eq(base + delta * rr)
-        first_seg, first_sub = (n - 1, per_seg - 1) if rev else (0, 0)
         step_seg = -1 if rev else 1
         emitting = Signal()
         m.d.sync += [emitting.eq(st.OUT & (d.step == OutStep.EMIT)), self.disp.valid.eq(emitting)]
@@ -230,9 +240,10 @@ class LineEngine(wiring.Component):
                     wrap = sub == (0 if rev else per_seg - 1)
                     m.d.sync += sub.eq(Mux(wrap, first_sub, sub + step_seg))
                     with m.If(wrap):
-                        m.d.sync += seg_i.eq(seg_i + step_seg)
+                        m.d.comb += seg_nx.eq(seg_i + step_seg)
                 else:
-                    m.d.sync += seg_i.eq(seg_i + step_seg)
+                    m.d.comb += seg_nx.eq(seg_i + step_seg)
+                m.d.sync += seg_i.eq(seg_nx)
                 with m.If(beat == beats - 1):
                     m.d.sync += d.step.eq(OutStep.DRAIN)
             with m.Elif(d.step == OutStep.DRAIN):  # the last beat is in the second stage

@@ -173,16 +173,41 @@ class SegmentGA:
         with m.If(last_beat):
             m.d.sync += d.collected.eq(d.collected + 1)
 
-        # SWEEP: per gene the level of lowest local cost, the lowest level on ties
+        # timing (issue 15): the beat's compare is registered one cycle. The collect stage takes the
+        # beat, its local cost loc, S_(i-1), S_i, the mutant's genes (r_data) and the gene's one-hot
+        # (its segment number decoded) into registers; the next cycle each gene compares the
+        # registered loc with its own candidate (no Array read by the segment number) and loads.
+        # Costs no cycle: the last beat of a round comes out while collected is counted, and the
+        # state that reads the result (UPDATE's TAKE, or BASE issuing the elite) begins the cycle
+        # after the compare; SWEEP's elite takes the compare's outcome directly (matched_nx below).
         out_level = Signal(gene)
         m.d.comb += out_level.eq(cfg.disp_min + d.collected * cfg.sweep_step)
-        with m.If(st.SWEEP & beat):
-            with m.If((d.collected == 0) | (loc < bm_loc[i])):
-                m.d.sync += [bm_loc[i].eq(loc), matched[i].eq(out_level)]
+        q_loc = Signal(loc_w)             # loc of the registered beat
+        q_prev = Signal(seg_w)            # its S_(i-1)
+        q_cost = Signal(seg_w)            # its S_i
+        q_val = Signal(citizen_layout(cfg))  # the genes of its mutant (r_data)
+        q_level = Signal(gene)            # SWEEP: the level of its citizen
+        q_first = Signal()                # SWEEP: the first level
+        q_sweep = Signal(n)               # SWEEP beat, one-hot by gene
+        q_cand = Signal(n)                # MUTANTS/WAIT beat of an active gene, one-hot by gene
+        m.d.sync += [q_loc.eq(loc), q_prev.eq(prev), q_cost.eq(s_cost), q_val.eq(bank.r_data),
+                     q_level.eq(out_level), q_first.eq(d.collected == 0)]
+        for g in range(n):
+            hit = beat & (i == g)
+            m.d.sync += [q_sweep[g].eq(st.SWEEP & hit),
+                         q_cand[g].eq((st.MUTANTS | st.WAIT) & hit & (parity == g % 2))]
+
+        # SWEEP: per gene the level of lowest local cost, the lowest level on ties
+        matched_nx = Signal(citizen_layout(cfg))  # matched with the registered beat's compare
+        m.d.comb += matched_nx.eq(matched)
+        for g in range(n):
+            with m.If(q_sweep[g] & (q_first | (q_loc < bm_loc[g]))):
+                m.d.comb += matched_nx[g].eq(q_level)
+                m.d.sync += [bm_loc[g].eq(q_loc), matched[g].eq(q_level)]
         with m.If(st.SWEEP & (d.collected == levels)):
             m.d.sync += [d.issued.eq(0), d.collected.eq(0)]
             with m.If(~d.seeded):
-                m.d.sync += elite.eq(matched)
+                m.d.sync += elite.eq(matched_nx)
 
         # BASE: the elite's segment costs and total
         base_total = Signal(cfg.cost_bits)
@@ -192,8 +217,10 @@ class SegmentGA:
         # the mutant whose beats come out next cycle is addressed now: r_data holds its genes
         next_out = Signal(range(p_count + 1))
         m.d.comb += [next_out.eq(d.collected + last_beat), d.rd_addr.eq(next_out + 1)]
-        with m.If((st.MUTANTS | st.WAIT) & beat & (i[0] == parity) & (loc < c_loc[i])):
-            m.d.sync += [c_loc[i].eq(loc), c_val[i].eq(bank.r_data[i]), c_sp[i].eq(prev), c_sc[i].eq(s_cost)]
+        for g in range(n):  # the registered beat (above) against gene g's own candidate
+            with m.If(q_cand[g] & (q_loc < c_loc[g])):
+                m.d.sync += [c_loc[g].eq(q_loc), c_val[g].eq(q_val[g]), c_sp[g].eq(q_prev),
+                             c_sc[g].eq(q_cost)]
 
         def new_generation():
             """The candidates start as the elite itself, which wins ties."""
