@@ -31,9 +31,10 @@ def sum_tree(m: Module, values: list, width: int, name: str) -> tuple[Signal, in
         nxt = []
         for k in range(0, len(values), 4):
             s = Signal(width, name=f"{name}_s{stage}_{k // 4}")
-            acc = values[k]
-            for v in values[k + 1:k + 4]:
-                acc = acc + v
+            group = values[k:k + 4]  # timing (issue 15): summed as (a + b) + (c + d), two adder levels
+            acc = group[0] if len(group) == 1 else group[0] + group[1]
+            if len(group) > 2:
+                acc = acc + (group[2] if len(group) == 3 else group[2] + group[3])
             m.d.sync += s.eq(acc)
             nxt.append(s)
         values = nxt
@@ -133,10 +134,17 @@ class SegmentGA:
         table = [Array(Const(g, range(n)) for g in active[par]) for par in (0, 1)]
         m.d.comb += cur.eq(Mux(parity, table[1][bptr], table[0][bptr]))
         n_active = Mux(parity, len(active[1]), len(active[0]))
-        m.d.comb += [mut.gene.eq(elite[cur]), mut.step_raw.eq(rng.rnd256.value)]
+        # timing (issue 15): the gene being stepped comes from a shift register of the elite's active
+        # genes in gene order (loaded when a mutant is started, shifted with every step), not from
+        # an Array read of the elite by cur in front of the step's adder; no cycle more
+        todo = [Signal(gene, name=f"todo{j}") for j in range(len(active[0]))]
+        m.d.comb += [mut.gene.eq(todo[0]), mut.step_raw.eq(rng.rnd256.value)]
         building = st.MUTANTS & (d.issued < p_count - 1)
         with m.If(building & fresh):
             m.d.sync += [fresh.eq(0), bptr.eq(0)]
+            for j, t in enumerate(todo):
+                odd = elite[active[1][j]] if j < len(active[1]) else elite[active[0][j]]
+                m.d.sync += t.eq(Mux(parity, odd, elite[active[0][j]]))
             with m.If(from_match & (d.issued == 0)):
                 for par in (0, 1):
                     with m.If(parity == par):
@@ -149,6 +157,7 @@ class SegmentGA:
             m.d.comb += d.take256.eq(rng.rnd256.valid)
             with m.If(rng.rnd256.valid):
                 m.d.sync += [word[cur].eq(mut.stepped), bptr.eq(bptr + 1)]
+                m.d.sync += [t.eq(nx) for t, nx in zip(todo, todo[1:])]
                 with m.If(bptr == n_active - 1):
                     m.d.sync += ready.eq(1)
         with m.If(st.MUTANTS):
@@ -255,17 +264,17 @@ class SegmentGA:
             with m.Elif(~upd_done):  # the sum tree
                 m.d.sync += upd.eq(upd + 1)
             with m.Else():
+                # timing (issue 15): the next generation's start is loaded whether or not the line
+                # stops (after a stop nothing reads it), so the stop decision (the total's compare)
+                # does not gate the enables of every candidate register
                 m.d.sync += [stall.eq(new_stall), upd.eq(UpdateStep.TAKE), d.best_cost.eq(total)]
-                with m.If(~finish_upd):
-                    m.d.sync += new_generation()
+                m.d.sync += new_generation()
         m.d.comb += d.op_done.eq(upd_done)
 
         base_done = st.BASE & (d.collected == 1)
         m.d.comb += cond.finish.eq(Mux(st.BASE, base_total < cfg.stop_threshold, finish_upd))
-        with m.If(base_done):
-            m.d.sync += d.best_cost.eq(base_total)
-            with m.If(base_total >= cfg.stop_threshold):
-                m.d.sync += new_generation()
+        with m.If(base_done):  # new_generation() unconditional, as at the end of UPDATE
+            m.d.sync += [d.best_cost.eq(base_total)] + new_generation()
         m.d.comb += cond.collected.eq(Mux(st.SWEEP, d.collected == levels,
                                           Mux(st.BASE, d.collected == 1, d.collected == p_count - 1)))
         with m.If(st.IDLE):
