@@ -93,7 +93,9 @@ class LineEngine(wiring.Component):
     line that runs all 100 generations, 715 cycles for one that stops early after generation 1; the
     segment GA about 5,300 (median, 10 generations). The output takes W/lanes + 4 of these cycles
     (OUT: two cycles to fetch the best citizen, then the beats through a two-stage pipeline), and
-    ``done`` comes with the last beat.
+    ``done`` comes with the last beat. The gene pair of a beat is a register loaded a cycle ahead
+    (with the segment number's next value), so the gene select and the multiply by the spacing are
+    in separate cycles without a cycle more (issue 15).
 
     Throughput: one line at a time; the next ``start`` is accepted in the IDLE cycle after ``done``.
     With ``banks=2`` the next line is loaded while one is matched, so lines follow each other at the

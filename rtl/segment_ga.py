@@ -63,6 +63,13 @@ class SegmentGA:
     back one beat per segment and every active gene takes the best candidate (the elite wins ties).
     UPDATE then sums the elite's segment costs through a registered tree of four-input adders.
 
+    Pipeline registers for the clock (issue 15, none of them adds a cycle): each segment beat is
+    registered (its local cost, S_(i-1), S_i, the mutant's genes and its gene decoded one-hot) and
+    compared the next cycle by each gene against its own candidate (``c_loc``) or block-match cost
+    (``bm_loc``); the gene the mutant builder steps comes from a shift register of the active genes;
+    the next generation's candidates are loaded at the end of UPDATE (and BASE) whether or not the
+    line stops; the sum tree adds each group of four as (a + b) + (c + d).
+
     Latency: :func:`golden.cycles.line_cycles` gives the exact cycles of a line from the generations
     it ran (checked on every line of the engine test); the cap ``cfg.generations`` bounds it,
     :func:`golden.cycles.line_cycle_bound` (6,649 cycles in the segment preset, 14 generations).
