@@ -57,7 +57,8 @@ def _stages(cfg: Config, lanes: int) -> dict:
     operands = lanes + (1 if folded else 0)
     levels = (operands - 1).bit_length()
     return {
-        "issue": 1,      # gene pair, D = d_(i+1) - d_i addresses the lane table ROM
+        "issue": 1,      # gene pair (the input on acceptance, else the shift register) into registers
+        "table": 1,      # D = d_(i+1) - d_i addresses the lane table ROM (timing, issue 15)
         "address": 1,    # Y = x + d(x), clamped to the line, into the Left address registers
         "memory": 1,     # the line memories' synchronous read
         "difference": 1,  # I_l(Y) - I_r(x) (SAD: its absolute value)
@@ -296,6 +297,19 @@ class Fitness(wiring.Component):
             ctrl0.seg.eq(cur_seg), ctrl0.block.eq(cur_block), ctrl0.tag.eq(cur_tag), ctrl0.thr.eq(cur_thr),
         ]
 
+        # timing (issue 15): the issued block's gene pair, position and control are registered
+        # before D = d1 - d0 addresses the table ROM, so the path from the citizen's source (the
+        # gene bank's block RAM in the paper GA) to the ROM's address is cut; one pad cycle fewer
+        # keeps the depth
+        q_d0 = Signal(signed(cfg.gene_bits), name="issue_d0", reset_less=True)
+        q_d1 = Signal(signed(cfg.gene_bits), name="issue_d1", reset_less=True)
+        q_x0 = Signal.like(x0, name="issue_x0", reset_less=True)
+        q_phase = Signal.like(phase, name="issue_phase", reset_less=True) if per_seg > 1 else Const(0, 1)
+        m.d.sync += [q_d0.eq(d0), q_d1.eq(d1), q_x0.eq(cur_x0)]
+        if per_seg > 1:
+            m.d.sync += q_phase.eq(cur_phase)
+        v0, c0 = stage_regs(issue, ctrl0, "s1")
+
         dbits, t_table, pen_table = lane_tables(cfg, lanes)
         big_r = cfg.disp_levels - 1
         t_bits = _signed_bits(-big_r, lanes - 1 + big_r)
@@ -307,15 +321,15 @@ class Fitness(wiring.Component):
         m.submodules.lane_table = rom = memory.Memory(shape=rom_layout, depth=len(rom_init), init=rom_init)
         rom_rd = rom.read_port()
         diff_d = Signal(signed(cfg.gene_bits + 1))
-        m.d.comb += [diff_d.eq(d1 - d0),
-                     rom_rd.addr.eq(Cat(diff_d[:dbits], cur_phase if per_seg > 1 else Cat()))]
+        m.d.comb += [diff_d.eq(q_d1 - q_d0),
+                     rom_rd.addr.eq(Cat(diff_d[:dbits], q_phase if per_seg > 1 else Cat()))]
 
         pos_bits = cfg.position_bits  # Y = x + d(x) with d(x) in the disparity limit
         base = Signal(signed(pos_bits), reset_less=True)  # x0 + d_i; Y of lane k = base + t[k]
-        m.d.sync += base.eq(cur_x0 + d0)
-        v, c = stage_regs(issue, ctrl0, "s1")
+        m.d.sync += base.eq(q_x0 + q_d0)
+        v, c = stage_regs(v0, c0, "s2")
         pen = rom_rd.data.pen  # w2 x O + w3 x U of the block, carried along to the adder tree
-        stage = 1  # the stage whose inputs v, c, pen (and the datapath registers) are
+        stage = 2  # the stage whose inputs v, c, pen (and the datapath registers) are
 
         def advance():
             """The registers of valid, control and penalty into the next stage."""
