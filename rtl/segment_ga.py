@@ -31,9 +31,10 @@ def sum_tree(m: Module, values: list, width: int, name: str) -> tuple[Signal, in
         nxt = []
         for k in range(0, len(values), 4):
             s = Signal(width, name=f"{name}_s{stage}_{k // 4}")
-            acc = values[k]
-            for v in values[k + 1:k + 4]:
-                acc = acc + v
+            group = values[k:k + 4]  # timing (issue 15): summed as (a + b) + (c + d), two adder levels
+            acc = group[0] if len(group) == 1 else group[0] + group[1]
+            if len(group) > 2:
+                acc = acc + (group[2] if len(group) == 3 else group[2] + group[3])
             m.d.sync += s.eq(acc)
             nxt.append(s)
         values = nxt
@@ -61,6 +62,13 @@ class SegmentGA:
     of one parity by a Rnd256 step, back to back into the fitness module; the segment costs come
     back one beat per segment and every active gene takes the best candidate (the elite wins ties).
     UPDATE then sums the elite's segment costs through a registered tree of four-input adders.
+
+    Pipeline registers for the clock (issue 15, none of them adds a cycle): each segment beat is
+    registered (its local cost, S_(i-1), S_i, the mutant's genes and its gene decoded one-hot) and
+    compared the next cycle by each gene against its own candidate (``c_loc``) or block-match cost
+    (``bm_loc``); the gene the mutant builder steps comes from a shift register of the active genes;
+    the next generation's candidates are loaded at the end of UPDATE (and BASE) whether or not the
+    line stops; the sum tree adds each group of four as (a + b) + (c + d).
 
     Latency: :func:`golden.cycles.line_cycles` gives the exact cycles of a line from the generations
     it ran (checked on every line of the engine test); the cap ``cfg.generations`` bounds it,
@@ -138,10 +146,17 @@ class SegmentGA:
         table = [Array(Const(g, range(n)) for g in active[par]) for par in (0, 1)]
         m.d.comb += cur.eq(Mux(parity, table[1][bptr], table[0][bptr]))
         n_active = Mux(parity, len(active[1]), len(active[0]))
-        m.d.comb += [mut.gene.eq(elite[cur]), mut.step_raw.eq(rng.rnd256.value)]
+        # timing (issue 15): the gene being stepped comes from a shift register of the elite's active
+        # genes in gene order (loaded when a mutant is started, shifted with every step), not from
+        # an Array read of the elite by cur in front of the step's adder; no cycle more
+        todo = [Signal(gene, name=f"todo{j}") for j in range(len(active[0]))]
+        m.d.comb += [mut.gene.eq(todo[0]), mut.step_raw.eq(rng.rnd256.value)]
         building = st.MUTANTS & (d.issued < p_count - 1)
         with m.If(building & fresh):
             m.d.sync += [fresh.eq(0), bptr.eq(0)]
+            for j, t in enumerate(todo):
+                odd = elite[active[1][j]] if j < len(active[1]) else elite[active[0][j]]
+                m.d.sync += t.eq(Mux(parity, odd, elite[active[0][j]]))
             with m.If(from_match & (d.issued == 0)):
                 for par in (0, 1):
                     with m.If(parity == par):
@@ -154,6 +169,7 @@ class SegmentGA:
             m.d.comb += d.take256.eq(rng.rnd256.valid)
             with m.If(rng.rnd256.valid):
                 m.d.sync += [word[cur].eq(mut.stepped), bptr.eq(bptr + 1)]
+                m.d.sync += [t.eq(nx) for t, nx in zip(todo, todo[1:])]
                 with m.If(bptr == n_active - 1):
                     m.d.sync += ready.eq(1)
         with m.If(st.MUTANTS):
@@ -178,16 +194,41 @@ class SegmentGA:
         with m.If(last_beat):
             m.d.sync += d.collected.eq(d.collected + 1)
 
-        # SWEEP: per gene the level of lowest local cost, the lowest level on ties
+        # timing (issue 15): the beat's compare is registered one cycle. The collect stage takes the
+        # beat, its local cost loc, S_(i-1), S_i, the mutant's genes (r_data) and the gene's one-hot
+        # (its segment number decoded) into registers; the next cycle each gene compares the
+        # registered loc with its own candidate (no Array read by the segment number) and loads.
+        # Costs no cycle: the last beat of a round comes out while collected is counted, and the
+        # state that reads the result (UPDATE's TAKE, or BASE issuing the elite) begins the cycle
+        # after the compare; SWEEP's elite takes the compare's outcome directly (matched_nx below).
         out_level = Signal(gene)
         m.d.comb += out_level.eq(cfg.disp_min + d.collected * cfg.sweep_step)
-        with m.If(st.SWEEP & beat):
-            with m.If((d.collected == 0) | (loc < bm_loc[i])):
-                m.d.sync += [bm_loc[i].eq(loc), matched[i].eq(out_level)]
+        q_loc = Signal(loc_w)             # loc of the registered beat
+        q_prev = Signal(seg_w)            # its S_(i-1)
+        q_cost = Signal(seg_w)            # its S_i
+        q_val = Signal(citizen_layout(cfg))  # the genes of its mutant (r_data)
+        q_level = Signal(gene)            # SWEEP: the level of its citizen
+        q_first = Signal()                # SWEEP: the first level
+        q_sweep = Signal(n)               # SWEEP beat, one-hot by gene
+        q_cand = Signal(n)                # MUTANTS/WAIT beat of an active gene, one-hot by gene
+        m.d.sync += [q_loc.eq(loc), q_prev.eq(prev), q_cost.eq(s_cost), q_val.eq(bank.r_data),
+                     q_level.eq(out_level), q_first.eq(d.collected == 0)]
+        for g in range(n):
+            hit = beat & (i == g)
+            m.d.sync += [q_sweep[g].eq(st.SWEEP & hit),
+                         q_cand[g].eq((st.MUTANTS | st.WAIT) & hit & (parity == g % 2))]
+
+        # SWEEP: per gene the level of lowest local cost, the lowest level on ties
+        matched_nx = Signal(citizen_layout(cfg))  # matched with the registered beat's compare
+        m.d.comb += matched_nx.eq(matched)
+        for g in range(n):
+            with m.If(q_sweep[g] & (q_first | (q_loc < bm_loc[g]))):
+                m.d.comb += matched_nx[g].eq(q_level)
+                m.d.sync += [bm_loc[g].eq(q_loc), matched[g].eq(q_level)]
         with m.If(st.SWEEP & (d.collected == levels)):
             m.d.sync += [d.issued.eq(0), d.collected.eq(0)]
             with m.If(~d.seeded):
-                m.d.sync += elite.eq(matched)
+                m.d.sync += elite.eq(matched_nx)
 
         # BASE: the elite's segment costs and total
         base_total = Signal(cfg.cost_bits)
@@ -197,8 +238,10 @@ class SegmentGA:
         # the mutant whose beats come out next cycle is addressed now: r_data holds its genes
         next_out = Signal(range(p_count + 1))
         m.d.comb += [next_out.eq(d.collected + last_beat), d.rd_addr.eq(next_out + 1)]
-        with m.If((st.MUTANTS | st.WAIT) & beat & (i[0] == parity) & (loc < c_loc[i])):
-            m.d.sync += [c_loc[i].eq(loc), c_val[i].eq(bank.r_data[i]), c_sp[i].eq(prev), c_sc[i].eq(s_cost)]
+        for g in range(n):  # the registered beat (above) against gene g's own candidate
+            with m.If(q_cand[g] & (q_loc < c_loc[g])):
+                m.d.sync += [c_loc[g].eq(q_loc), c_val[g].eq(q_val[g]), c_sp[g].eq(q_prev),
+                             c_sc[g].eq(q_cost)]
 
         def new_generation():
             """The candidates start as the elite itself, which wins ties."""
@@ -237,17 +280,17 @@ class SegmentGA:
             with m.Elif(~upd_done):  # the sum tree
                 m.d.sync += upd.eq(upd + 1)
             with m.Else():
+                # timing (issue 15): the next generation's start is loaded whether or not the line
+                # stops (after a stop nothing reads it), so the stop decision (the total's compare)
+                # does not gate the enables of every candidate register
                 m.d.sync += [stall.eq(new_stall), upd.eq(UpdateStep.TAKE), d.best_cost.eq(total)]
-                with m.If(~finish_upd):
-                    m.d.sync += new_generation()
+                m.d.sync += new_generation()
         m.d.comb += d.op_done.eq(upd_done)
 
         base_done = st.BASE & (d.collected == 1)
         m.d.comb += cond.finish.eq(Mux(st.BASE, below_stop(base_total), finish_upd))
-        with m.If(base_done):
-            m.d.sync += d.best_cost.eq(base_total)
-            with m.If(~below_stop(base_total)):
-                m.d.sync += new_generation()
+        with m.If(base_done):  # new_generation() unconditional, as at the end of UPDATE
+            m.d.sync += [d.best_cost.eq(base_total)] + new_generation()
         m.d.comb += cond.collected.eq(Mux(st.SWEEP, d.collected == levels,
                                           Mux(st.BASE, d.collected == 1, d.collected == p_count - 1)))
         with m.If(st.IDLE):
