@@ -377,7 +377,7 @@ CASES = [
     # small configuration and an early stop here, and 20 full-size lines per mode in the slow suite
     # (test_line_engine_icarus_20). The default suite keeps each case to a few lines (make test's
     # 8-minute budget); the slow suite runs 20 lines per mode on Verilator as well (SLOW_CASES).
-    ("verilator", "paper", list(range(10, 480, 96)), None),
+    ("verilator", "paper", [10, 250], None),
     ("verilator", "segment", list(range(200, 210)), None),
     ("verilator", "stop-small", [25, 75], None),
     ("icarus", "paper-small", [40], "check_real_lines"),  # the other checks: segment-small
