@@ -47,16 +47,7 @@ if cocotb:
         await tb.reset()
         lines = _lines(tb)
         await tb.run(lines)
-        r = tb.cfg.pixel_bits // 2
-        cin, cout = tb.in_cycles, tb.monitor.out_cycles
-        k = base = 0
-        for line in lines:
-            n = len(line)
-            for x in range(n):
-                src = cin[base + min(x + r, n - 1)] + max(0, x + r - (n - 1))
-                assert cout[k] - src == 1, f"line pixel {x}: code {cout[k] - src} cycles after its input"
-                k += 1
-            base += n
+        tb.check_latency(lines, reach=tb.cfg.pixel_bits // 2, latency=1)
 
     @cocotb.test(timeout_time=20, timeout_unit="ms")
     async def check_idle_cycles(dut):

@@ -120,6 +120,20 @@ class SmootherTB(BlockTB):
         assert got == len(lines), f"{got} lines came out, {len(lines)} went in"
         self.board.result  # noqa: B018 - raises if anything is left or wrong
 
+    def check_latency(self, lines, reach: int, latency: int):
+        """Each output pixel x leaves exactly ``latency`` cycles after input pixel x + ``reach`` came
+        in (past a line's end: one cycle per pixel after its last input)."""
+        cin, cout = self.in_cycles, self.monitor.out_cycles
+        k = base = 0
+        for line in lines:
+            n = len(line)
+            for x in range(n):
+                src = cin[base + min(x + reach, n - 1)] + max(0, x + reach - (n - 1))
+                assert cout[k] - src == latency, \
+                    f"line pixel {x}: output {cout[k] - src} cycles after its input, not {latency}"
+                k += 1
+            base += n
+
 
 if cocotb:
 
@@ -130,16 +144,7 @@ if cocotb:
         await tb.reset()
         lines = sample_lines(tb.rng, tb.cfg)
         await tb.run(lines)
-        cin, cout = tb.in_cycles, tb.monitor.out_cycles
-        k = 0
-        base = 0
-        for line in lines:
-            n = len(line)
-            for x in range(n):
-                src = cin[base + min(x + 2, n - 1)] + max(0, x + 2 - (n - 1))
-                assert cout[k] - src == 3, f"line pixel {x}: output {cout[k] - src} cycles after its input"
-                k += 1
-            base += n
+        tb.check_latency(lines, reach=2, latency=3)
 
     @cocotb.test(timeout_time=20, timeout_unit="ms")
     async def check_idle_cycles(dut):
