@@ -43,7 +43,7 @@ MATCHES = ("ssd", "sad", "census")
 
 #: Generation cap of the recommended (segment) mode: the largest cap whose frame bound
 #: (:func:`golden.cycles.frame_cycle_bound`) keeps 30 frames per second at 100 MHz with a margin
-#: (14: 3,192,172 cycles, 31.3 fps; 15 would give 29.9). See ``docs/throughput.md``.
+#: (14: 3,192,173 cycles, 31.3 fps; 15 would give 29.9). See ``docs/throughput.md``.
 SEGMENT_GENERATION_CAP = 14
 
 
@@ -126,7 +126,7 @@ class Config:
 
         The recommended mode (640x480, 20 lanes, 64 levels, 10 citizens, 32 genes) has gen_max = 322
         and line_bound = 2,141 + 322 x generations; its cap of 14 generations gives 6,649 cycles a
-        line and 3,192,172 a frame (lead 12 with the census cost): 31.3 frames per second at
+        line and 3,192,173 a frame (lead 13 with the census cost): 31.3 frames per second at
         100 MHz, whatever the cameras see.
     """
 

@@ -50,9 +50,10 @@ __all__ = ["FRAME_LEAD", "frame_lead", "CAMERA_GAP", "OUT_EXTRA", "sweep_levels"
            "generation_cycles", "line_cycles", "line_cycle_bound", "camera_line", "frame_cycles",
            "frame_cycle_bound", "frame_fps_bound", "has_model", "cap_for_rate"]
 
-#: Cycles of the frame before the first camera pixel's line is matched, besides its ``width``
-#: pixels: reset release to the first pixel, the smoothers' three-cycle latency, the start cycle.
-FRAME_LEAD = 7
+#: Cycles of the frame besides its ``width`` pixels and its lines: reset release to the first pixel,
+#: the smoothers' three-cycle latency, the start cycle, and the top level's output FIFO (the last
+#: beat reaches ``disp`` one cycle after it leaves the engine; ``rtl.top.OUT_LATENCY``).
+FRAME_LEAD = 8
 #: The camera's idle cycle between two lines (``cosim_tb.v``: one cycle to see ``line_ready``).
 CAMERA_GAP = 1
 #: OUT takes ``width // lanes`` beats plus this: address, load, drain, done.

@@ -75,9 +75,11 @@ def _check(cfg: Config, lines) -> None:
 class LineSerialiser(wiring.Component):
     """The Top's disparity beats and line statistics as one packet of 16-bit words per line.
 
-    Input: ``i`` takes the Top's ``disp`` beats (``lanes`` pixels each, camera order, no
-    back-pressure); ``done`` pulses with a line's last beat, when ``cycles``, ``generations`` and
-    ``best_cost`` describe that line and ``i.payload.line`` is its number.
+    Input: ``i`` (:mod:`amaranth.lib.stream`) takes the Top's ``disp`` beats (``lanes`` pixels each,
+    camera order); ``done`` pulses when a line's last beat is taken, when ``cycles``, ``generations``
+    and ``best_cost`` describe that line and ``i.payload.line`` is its number. ``i.ready`` is high
+    while the FIFOs below have room for the beat (and, on a line's last beat, for its statistics), so no beat and no line end is ever lost: a consumer that falls
+    behind by more than the buffer holds the Top (its engines wait in OUT, then its cameras).
 
     Output: ``o`` (:mod:`amaranth.lib.stream`, :func:`packet_layout`) sends per line, in order: the
     line number (``first``); the disparity of camera pixels 0 .. width-1, signed, sign-extended to 16
@@ -90,11 +92,10 @@ class LineSerialiser(wiring.Component):
     after the last word if that line is complete.
 
     Buffering: ``lines`` whole lines (beats in block RAM, statistics in a small FIFO), so a consumer
-    may fall that far behind. A beat or a line end that finds its FIFO full sets ``overflow``, which
-    stays set until reset: the packets after it are no longer aligned. The cameras deliver at most one
-    line per ``width`` cycles and a packet takes ``width + 6``, so a consumer taking a word every
-    cycle falls behind by 6 cycles per line at most, 2,880 cycles over a 480-line frame, well inside
-    the buffer; the engine's own time per line is longer still.
+    may fall that far behind before it holds the Top. The cameras deliver at most one line per
+    ``width`` cycles and a packet takes ``width + 6``, so a consumer taking a word every cycle falls
+    behind by 6 cycles per line at most, 2,880 cycles over a 480-line frame, well inside the buffer;
+    the engine's own time per line is longer still.
     """
 
     def __init__(self, cfg: Config, *, lines: int = 16):
@@ -102,13 +103,12 @@ class LineSerialiser(wiring.Component):
         self._cfg = cfg
         self._lines = lines
         super().__init__({
-            "i": In(strobe(output_layout(cfg))),
+            "i": In(stream.Signature(output_layout(cfg))),
             "done": In(1),
             "cycles": In(32),
             "generations": In(range(cfg.generations + 1)),
             "best_cost": In(cfg.cost_bits),
             "o": Out(stream.Signature(packet_layout())),
-            "overflow": Out(1),
         })
 
     @property
@@ -126,13 +126,11 @@ class LineSerialiser(wiring.Component):
         m.submodules.beats = bf = SyncFIFOBuffered(width=beat_layout.size, depth=self._lines * beats)
         m.submodules.meta = mf = SyncFIFOBuffered(width=meta_layout.size, depth=self._lines)
 
-        m.d.comb += [bf.w_data.eq(self.i.payload.pixels.as_value()), bf.w_en.eq(self.i.valid),
+        # a beat needs room for itself, a line's last beat room for the line's statistics too
+        m.d.comb += [self.i.ready.eq(bf.w_rdy & (mf.w_rdy | ~self.i.payload.last)),
+                     bf.w_data.eq(self.i.payload.pixels.as_value()), bf.w_en.eq(self.i.valid & self.i.ready),
                      mf.w_data.eq(Cat(self.i.payload.line, self.cycles, self.generations, self.best_cost)),
                      mf.w_en.eq(self.done)]
-        overflow = Signal()
-        with m.If((self.i.valid & ~bf.w_rdy) | (self.done & ~mf.w_rdy)):
-            m.d.sync += overflow.eq(1)
-        m.d.comb += self.overflow.eq(overflow)
 
         beat = data.View(beat_layout, bf.r_data)
         meta = data.View(meta_layout, mf.r_data)
@@ -197,14 +195,14 @@ class SelectRegister(wiring.Component):
 
 
 class Board(wiring.Component):
-    """:class:`rtl.top.Top` with the ports a board brings to pins (79 with the clock and reset).
+    """:class:`rtl.top.Top` with the ports a board brings to pins (78 with the clock and reset).
 
     Kept from the Top as they are: ``cam_left``, ``cam_right``, ``line_ready`` (the camera side,
     behind the board's frame buffer), ``rnd``, ``rnd_almost_empty``, ``line_start``, ``line_index``
     (the host's random-byte FIFO and the line whose bytes it must write) and ``busy``.
 
-    ``out``: the packet stream of :class:`LineSerialiser` (``lines`` lines of buffering);
-    ``overflow``: its sticky overflow flag.
+    ``out``: the packet stream of :class:`LineSerialiser` (``lines`` lines of buffering; a consumer
+    further behind holds the Top, and nothing is lost).
 
     ``sel_shift``, ``sel_data``: the :class:`SelectRegister` (sel_start, sel_stop, sel_step, most
     significant bit first; reset: every line). The Top reads it at each frame mark, so a change takes
@@ -224,7 +222,6 @@ class Board(wiring.Component):
             "sel_shift": In(1),
             "sel_data": In(1),
             "out": Out(stream.Signature(packet_layout())),
-            "overflow": Out(1),
             "busy": Out(1),
         })
 
@@ -249,8 +246,7 @@ class Board(wiring.Component):
 
         wiring.connect(m, top.disp, ser.i)
         m.d.comb += [ser.done.eq(top.line_done), ser.cycles.eq(top.line_cycles),
-                     ser.generations.eq(top.line_generations), ser.best_cost.eq(top.line_best_cost),
-                     self.overflow.eq(ser.overflow)]
+                     ser.generations.eq(top.line_generations), ser.best_cost.eq(top.line_best_cost)]
         wiring.connect(m, ser.o, wiring.flipped(self.out))
         return m
 
@@ -304,15 +300,14 @@ def _resources(pixel_bits: int, engines: int = 1) -> list:
                  Subsignal("valid", _pins("TBD_OUT_VALID", 1, "o")),
                  Subsignal("ready", _pins("TBD_OUT_READY", 1, "i")),
                  Subsignal("first", _pins("TBD_OUT_FIRST", 1, "o")),
-                 Subsignal("last", _pins("TBD_OUT_LAST", 1, "o")),
-                 Subsignal("overflow", _pins("TBD_OUT_OVERFLOW", 1, "o"))),
+                 Subsignal("last", _pins("TBD_OUT_LAST", 1, "o"))),
     ]
 
 
 class FX60Platform(XilinxPlatform):
     """An XC4VFX60 in the FF672 package, speed grade -10, built with ISE; every pin a placeholder.
 
-    FF672 (352 user I/Os) is the smaller of the device's two packages and holds the board's 79 pins;
+    FF672 (352 user I/Os) is the smaller of the device's two packages and holds the board's 78 pins;
     -10 is the slowest speed grade, so a design that meets 100 MHz there meets it on any FX60. Both
     are our choices, not facts about the Helios board. The pins are named ``TBD_<signal><bit>``, which
     are no sites of the device; no I/O standard is set (ISE's default is LVCMOS25). Both depend on
@@ -393,6 +388,5 @@ class BoardPins(Elaboratable):
             b.out.ready.eq(buf(out.ready, "i", "out_ready")),
             buf(out.first, "o", "out_first").eq(b.out.payload.first),
             buf(out.last, "o", "out_last").eq(b.out.payload.last),
-            buf(out.overflow, "o", "out_overflow").eq(b.overflow),
         ]
         return m

@@ -106,8 +106,9 @@ class LineEngine(wiring.Component):
 
     ``state`` exposes the one-hot control state for tests and debugging.
 
-    ``out_hold=True`` (the Top with several engines, issue 17) adds ``out_request`` (out: the line
-    is matched and waits in OUT's first step) and ``out_hold`` (in: while high, the engine keeps
+    ``out_hold=True`` (as the Top uses every engine: their turns on the shared output, issue 17, and
+    room in the output FIFO under back-pressure, issue 18) adds ``out_request`` (out: the line is
+    matched and waits in OUT's first step) and ``out_hold`` (in: while high, the engine keeps
     waiting there; low for one cycle lets it emit its beats); the results and, with ``out_hold``
     low, the cycles are those of the engine without it.
 
@@ -144,9 +145,9 @@ class LineEngine(wiring.Component):
         self._camera_order = camera_order
         self._out_hold = out_hold
         px = pixel_layout(cfg)
-        # issue 17 (several engines in the Top): with ``out_hold`` the engine waits in OUT's first
-        # step while ``out_hold`` is high (``out_request`` says it waits), so that engines take
-        # turns on the shared output; without it the ports do not exist and the Verilog is as before
+        # issues 17 and 18 (the Top): with ``out_hold`` the engine waits in OUT's first step while
+        # ``out_hold`` is high (``out_request`` says it waits), so that engines take turns on the
+        # shared output and wait for room in its FIFO; without it the ports do not exist
         hold = {"out_request": Out(1), "out_hold": In(1)} if out_hold else {}
         super().__init__({**hold,
             "left_pixels": In(strobe(px)),

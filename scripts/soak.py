@@ -1,10 +1,8 @@
 """Soak test of the top level (``make soak``): consecutive frames of a rendered walk through the RTL
 on Verilator, every selected line checked against the golden model bit for bit, with faults that may
 change the timing only: the host's random bytes held back at a random duty cycle (a starved random
-FIFO) and camera pixels with random gaps, both drawn afresh for every frame.
-
-The disparity output of the top level is a strobe (``disp`` has no ``ready``: W/lanes beats, one per
-cycle), so back-pressure on it does not exist in this design; a consumer must take a beat per cycle.
+FIFO), camera pixels with random gaps, and back-pressure on the disparity output (its ``ready`` held
+low at a random duty cycle), all drawn afresh for every frame.
 
 Writes ``OUT/report.json`` (frames, lines, cycles, mismatches, per-frame faults and cycle counts)
 and prints a summary; exit status 1 if any line differs. One model build (a minute or two, cached
@@ -58,7 +56,7 @@ def main(argv=None) -> int:
         right = np.zeros_like(left)
         left[rows], right[rows] = fr.left, fr.right  # the other lines stream through, unmatched
         faults = {"starve": int(rng.integers(0, 224)), "cam_gap": int(rng.integers(0, 160)),
-                  "fault_seed": int(rng.integers(1, 2**31))}
+                  "backpressure": int(rng.integers(0, 256)), "fault_seed": int(rng.integers(1, 2**31))}
         frame_seed = int(rng.integers(0, 2**31))
         work = run_folder("soak")
         rec = cosim.run(cfg, left, right, sel, frame_seed, "verilator", work, faults=faults)
@@ -73,7 +71,8 @@ def main(argv=None) -> int:
                        "frame_s": round(time.perf_counter() - t_frame, 1)})
         write_report(out, a, cfg, frames, sel, t0, build_s)
         print(f"frame {k}: {len(sel)} lines, {rec.frame_cycles} cycles, starve {faults['starve']}/256, "
-              f"camera gaps {faults['cam_gap']}/256: {len(bad)} mismatched", file=sys.stderr, flush=True)
+              f"camera gaps {faults['cam_gap']}/256, back-pressure {faults['backpressure']}/256: "
+              f"{len(bad)} mismatched", file=sys.stderr, flush=True)
     report = write_report(out, a, cfg, frames, sel, t0, build_s)
     print(f"soak: {n} frames, {report['lines']} lines, {total_cycles} cycles, {mismatched} mismatches "
           f"({report['wall_s']} s, build {report['build_s']} s); wrote {out / 'report.json'}")
@@ -86,9 +85,9 @@ def write_report(out: Path, a, cfg, frames: list, sel: range, t0: float, build_s
         "scene": a.scene, "mode": cfg.mode, "simulator": "verilator", "lines_per_frame": a.lines,
         "frames": len(frames), "lines": len(frames) * len(sel), "cycles": sum(f["cycles"] for f in frames),
         "mismatches": sum(f["mismatched"] for f in frames),
-        "faults": "per frame: random FIFO starvation (host bytes held back in starve/256 of the cycles) "
-                  "and camera gaps (cam_gap/256 of the cycles without a pixel); the disparity output has no "
-                  "ready, so no back-pressure exists to apply",
+        "faults": "per frame: random FIFO starvation (host bytes held back in starve/256 of the cycles), "
+                  "camera gaps (cam_gap/256 of the cycles without a pixel) and back-pressure on the "
+                  "disparity output (ready low in backpressure/256 of the cycles)",
         "wall_s": round(time.perf_counter() - t0, 1), "build_s": round(build_s, 1), "per_frame": frames,
     }
     (out / "report.json").write_text(json.dumps(report, indent=1) + "\n")

@@ -177,7 +177,7 @@ def markdown(res: dict) -> str:
         "```",
         "line_bound  = 1 + (L + 1) * II + 2 * (D + 1) + width / lanes + 4 + generations * gen_max",
         "gen_max     = a + 1 + (population - 2) * max(II, a + 2) + II + D + 1 + T + 2",
-        "frame_bound = 7 + width + height * line_bound",
+        "frame_bound = 8 + width + height * line_bound",
         "```",
         "",
         f"For the segment preset: II = {seg.width // seg.lanes}, D = {seg.fitness_depth}, L = 64, a = 16,"

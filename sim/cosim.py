@@ -69,7 +69,8 @@ def plusargs(workdir: Path, seed: int, sel: range) -> list:
 def run(cfg: Config, left, right, sel: range, seed: int, simulator: str, workdir: Path,
         progress=None, waves: bool = False, faults: dict | None = None) -> CosimRecord:
     """Simulate one frame; ``progress(done, total)`` is called as lines finish. ``faults`` (the
-    soak's) sets the harness's ``starve``, ``cam_gap`` and ``fault_seed`` plusargs (see
+    soak's) sets the harness's ``starve``, ``cam_gap``, ``backpressure``, ``reset_at`` and
+    ``fault_seed`` plusargs (see
     ``sim/verilog/cosim_tb.v``)."""
     workdir = Path(workdir).resolve()
     if workdir.exists():

@@ -86,8 +86,8 @@ def _haptic(cfg):
 
 
 def _line_engine(cfg):
-    # as the Top uses it; with several engines (issue 17) each waits for its turn on the output
-    return LineEngine(cfg, banks=2, camera_order=True, out_hold=cfg.engines > 1)
+    # as the Top uses it: each engine waits for its turn on the output and room in its FIFO
+    return LineEngine(cfg, banks=2, camera_order=True, out_hold=True)
 
 
 #: Every block of the design, in the order of the reports; one line per block.

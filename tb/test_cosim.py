@@ -30,13 +30,13 @@ from sim import cosim
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
-# Icarus runs this design at a few hundred cycles per second (a paper line is 47k cycles), so it
-# gets one segment line here (the seeded lines: tb/test_line_engine.py) and a paper line in the slow
-# suite
+# Icarus runs this design at a few hundred cycles per second (a paper line is 47k cycles), so the
+# default suite gives it the top level at 160x120 (test_cosim_icarus_160), and the full-size lines to
+# the slow suite
 CASES = [
     ("verilator", "segment", "0:480:40"),
     ("verilator", "paper", "0:3:1"),
-    ("icarus", "segment", "0:1:1"),
+    pytest.param("icarus", "segment", "0:1:1", marks=pytest.mark.slow),
     pytest.param("icarus", "paper", "1:2:1", marks=pytest.mark.slow),
 ]
 
@@ -128,19 +128,30 @@ def test_bad_input(kwargs, needle, tmp_path):
 
 
 def test_cosim_faults_change_timing_only(tmp_path):
-    """A starved random FIFO (host bytes held back in 200 of 256 cycles) and camera pixels with gaps
-    (100 of 256 cycles empty), through the top level on Verilator: the same disparities as the golden
-    model, only later (the soak, ``make soak``, does this for 30 frames)."""
+    """A starved random FIFO (host bytes held back in 200 of 256 cycles), camera pixels with gaps
+    (100 of 256 cycles empty) and back-pressure on the disparity output (``ready`` high in about 1 of 256
+    cycles, so that a line drains slower than the engine matches the next, which then waits in OUT
+    for room in the output FIFO), through the top level on Verilator:
+    the same disparities and per-line statistics as the golden model, only later (the soak, ``make
+    soak``, does this for 30 frames)."""
     cfg = preset("segment")
     left, right, _, _ = demo_pair(cfg)
     sel = range(0, 3)
     cycles = []
-    for k, faults in enumerate(({}, {"starve": 200, "cam_gap": 100, "fault_seed": 12345})):
+    runs = ({}, {"starve": 200, "cam_gap": 100, "fault_seed": 12345}, {"backpressure": 255, "fault_seed": 7})
+    for k, faults in enumerate(runs):
         rec = cosim.run(cfg, left, right, sel, 5, "verilator", tmp_path / f"run{k}", faults=faults)
         _, bad = cosim.check(rec, left, right, cfg, sel, 5)
         assert bad == [], (faults, bad[:3])
         cycles.append(rec.frame_cycles)
-    assert cycles[1] > cycles[0], f"the faults did not slow the frame: {cycles}"
+        if k == 0:
+            clean = rec
+    assert cycles[1] > cycles[0] and cycles[2] > cycles[0], f"the faults did not slow the frame: {cycles}"
+    # the output's back-pressure holds the matched lines in their engine, so the lines that follow
+    # start later: a line's own cycles (to the engine's done) grow, its generations and cost do not
+    held = rec.stats
+    assert [s[1:3] for s in held.values()] == [s[1:3] for s in clean.stats.values()]
+    assert sum(s[0] for s in held.values()) > sum(s[0] for s in clean.stats.values())
 
 
 def test_cosim_reset_mid_frame(tmp_path):
@@ -198,6 +209,15 @@ def test_cosim_range_0_127(tmp_path, capsys):
     rep = sim_cli([*wide, "--left", str(art / "left.png"), "--right", str(art / "right.png"),
                    "--resize", "640x480", "--lines", "150:480:110"], tmp_path / "art", capsys)
     assert rep["build_s"] == 0 and rep["lines_checked"] == 3  # the demo's model, reused
+
+
+def test_cosim_icarus_160(tmp_path, capsys):
+    """The top level on Icarus at 160x120 (the demo pair resized; 8 control points): two lines, the
+    second seeded from the first, equal to the golden model bit for bit and to the cycle model."""
+    rep = sim_cli(["--simulator", "icarus", "--mode", "segment", "--set", "width=160", "--set", "height=120",
+                   "--resize", "160x120", "--lines", "40:42"], tmp_path / "small", capsys)
+    assert (rep["simulator"], rep["width"], rep["lines_checked"]) == ("icarus", 160, 2)
+    assert rep["cycle_model_mismatches"] == 0, rep["cycle_model_first"]
 
 
 def test_cosim_752_camera_line(tmp_path, capsys):

@@ -353,20 +353,25 @@ SMALL = preset("paper", width=80, height=6)   # 4 beats of 20 pixels a line
 
 
 def _serialise(cfg, lines, feed, ready, cycles, at=None):
-    """Run a LineSerialiser: ``feed`` maps a cycle to (beat payload dict, done stats or None);
-    ``ready(cycle)`` is the consumer. Returns the words taken and the overflow flag per cycle; the
-    cycles at which the words were taken go to ``at`` if given."""
+    """Run a LineSerialiser: ``feed`` maps a cycle to (beat payload dict, done stats or None), the
+    cycle a beat is offered first; the producer keeps offering it until ``i.ready`` takes it (the
+    Top's output FIFO), and a line's ``done`` goes with its last beat's taking. ``ready(cycle)`` is
+    the consumer. Returns the words taken and ``i.ready`` per cycle; the cycles at which the words
+    were taken go to ``at`` if given."""
     dut = LineSerialiser(cfg, lines=lines)
-    taken, overflow = [], []
+    taken, accepting = [], []
     at = [] if at is None else at
+    queue = sorted(feed.items())
 
     async def bench(ctx):
         for t in range(cycles):
-            beat, stats = feed.get(t, (None, None))
+            head = queue[0] if queue and queue[0][0] <= t else None
+            beat, stats = head[1] if head else (None, None)
             ctx.set(dut.i.valid, beat is not None)
             if beat is not None:
                 ctx.set(dut.i.payload, beat)
-            ctx.set(dut.done, stats is not None)
+            took = beat is not None and ctx.get(dut.i.ready)
+            ctx.set(dut.done, took and stats is not None)
             if stats is not None:
                 ctx.set(dut.cycles, stats[0])
                 ctx.set(dut.generations, stats[1])
@@ -377,14 +382,16 @@ def _serialise(cfg, lines, feed, ready, cycles, at=None):
                 p = ctx.get(dut.o.payload)
                 taken.append((p.data, p.first, p.last))
                 at.append(t)
-            overflow.append(ctx.get(dut.overflow))
+            accepting.append(ctx.get(dut.i.ready))
+            if took:
+                queue.pop(0)
             await ctx.tick()
 
     sim = Simulator(dut)
     sim.add_clock(1e-8)
     sim.add_testbench(bench)
     sim.run()
-    return taken, overflow
+    return taken, accepting
 
 
 def _lines(cfg, rng, n, start=0, gap=lambda k: 0):
@@ -415,9 +422,8 @@ def test_serialiser_sends_each_line_as_one_packet_under_backpressure(rng):
     beats = cfg.width // cfg.lanes
     feed, expect, t_end = _lines(cfg, rng, 5, gap=lambda k: cfg.width - beats + int(rng.integers(0, 60)))
     stall = rng.random(4000) < 0.4
-    taken, overflow = _serialise(cfg, 4, feed, lambda t: not stall[t], 4000)
+    taken, _ = _serialise(cfg, 4, feed, lambda t: not stall[t], 4000)
     assert len(expect) == 5 * packet_words(cfg)
-    assert not any(overflow)
     first_bad = next((i for i, (a, b) in enumerate(zip(taken, expect)) if a != b), None)
     assert first_bad is None, f"word {first_bad}: got {taken[first_bad]}, expected {expect[first_bad]}"
     assert len(taken) == len(expect)
@@ -434,16 +440,20 @@ def test_serialiser_latency_and_back_to_back_packets(rng):
     assert at == list(range(at[0], at[0] + 2 * n))         # every word, both packets, back to back
 
 
-def test_serialiser_holds_exactly_its_lines_then_overflows_and_stays_overflowed(rng):
+def test_serialiser_holds_exactly_its_lines_then_holds_the_producer(rng):
     cfg = SMALL
-    feed, expect, t_end = _lines(cfg, rng, 2)
+    beats = cfg.width // cfg.lanes
+    feed, expect, _ = _lines(cfg, rng, 2)
     # nothing is taken until cycle 40: two lines fit in a 2-line buffer, all arrive intact
-    taken, overflow = _serialise(cfg, 2, feed, lambda t: t >= 40, 40 + len(expect) + 20)
-    assert taken == expect and not any(overflow)
-    feed3, _, _ = _lines(cfg, rng, 3)
-    taken, overflow = _serialise(cfg, 2, feed3, lambda t: False, 60)
-    first = overflow.index(True)   # beat 2 * beats (cycle 8) finds the FIFO full; the flag is registered
-    assert taken == [] and first == 2 * (cfg.width // cfg.lanes) + 1 and all(overflow[first:])
+    taken, accepting = _serialise(cfg, 2, feed, lambda t: t >= 40, 40 + len(expect) + 20)
+    assert taken == expect and all(accepting[:2 * beats])
+    # a third line finds the buffer full: the serialiser stops taking beats (i.ready low) until the
+    # consumer frees a line, and then the third line arrives intact too, nothing lost
+    feed3, expect3, _ = _lines(cfg, rng, 3)
+    taken, accepting = _serialise(cfg, 2, feed3, lambda t: False, 60)
+    assert taken == [] and all(accepting[:2 * beats]) and not any(accepting[2 * beats + 1:])
+    taken, accepting = _serialise(cfg, 2, feed3, lambda t: t >= 60, 60 + len(expect3) + 40)
+    assert taken == expect3 and not accepting[50]
 
 
 def test_serialiser_refuses_bad_parameters():
@@ -545,7 +555,6 @@ def _board_frame(cfg, left, right, seed, sel, rng, max_cycles):
                 words.append((p.data, p.first, p.last))
                 if p.last and sum(w[2] for w in words) == len(sel):
                     break
-            state["overflow"] = ctx.get(b.overflow)
             await ctx.tick()
             if sending:
                 x += 1
@@ -562,7 +571,6 @@ def _board_frame(cfg, left, right, seed, sel, rng, max_cycles):
 
 def _check_board_packets(cfg, words, state, golden, sel, max_cycles):
     n = packet_words(cfg)
-    assert not state["overflow"]
     assert len(words) == n * len(sel), f"{len(words)} words in {state['cycles']} of {max_cycles} cycles"
     gens, costs = golden.per_line("generations"), golden.per_line("cost")
     packets = [words[j * n:(j + 1) * n] for j in range(len(sel))]

@@ -80,11 +80,23 @@ def test_version(capsys):
     assert out.startswith("seeing-eye ") and out.split()[1][0].isdigit()
 
 
+def _python_start_up_s() -> float:
+    """The interpreter's own start-up here and now (the slowest of three ``python -c pass``): before
+    it ends none of our code runs, and on a loaded machine it takes several times its idle 0.1 s."""
+    times = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", "pass"], env=QUIET, check=True)
+        times.append(time.perf_counter() - t0)
+    return max(times)
+
+
 def test_ctrl_c_during_start_up_prints_no_traceback():
-    """SIGINT at several moments of the start-up (the imports take a second or more): never a
-    traceback, exit 130 (0 if the command had already finished)."""
+    """SIGINT at several moments of the start-up, after the interpreter's own (the imports take a
+    second or more): never a traceback, exit 130 (0 if the command had already finished)."""
     codes = []
-    for delay in (0.15, 0.2, 0.3, 0.6, 1.0):
+    python = _python_start_up_s()
+    for delay in (python + d for d in (0.05, 0.1, 0.2, 0.5, 0.9)):
         p = subprocess.Popen([EXE, "match", "--list-modes"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                              text=True, env=QUIET)
         time.sleep(delay)

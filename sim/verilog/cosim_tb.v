@@ -13,7 +13,9 @@
 // +finish (end the simulation when the frame is done, for runs without cocotb).
 // Faults (default none): +starve=N holds the host's random bytes back in about N of 256 cycles (a
 // starved random FIFO), +cam_gap=N leaves about N of 256 camera cycles without a pixel (gaps inside
-// and between lines), both drawn from a xorshift32 seeded by +fault_seed=N; they change timing only.
+// and between lines), +backpressure=N holds the disparity output's ready low in about N of 256
+// cycles (a slow consumer), all drawn from a xorshift32 seeded by +fault_seed=N; they change timing
+// only.
 // +reset_at=N asserts the reset for 4 cycles when the frame's cycle count reaches N (once): the
 // design, the host generators, the cameras and this record all start again, and the record notes
 // "R N", so that what follows is a whole frame again (the reader drops what came before).
@@ -41,11 +43,13 @@ module cosim_tb #(parameter WIDTH = 640, parameter HEIGHT = 480, parameter DISP_
     reg [7:0] left_img  [0:WIDTH*HEIGHT-1];
     reg [7:0] right_img [0:WIDTH*HEIGHT-1];
     reg [1023:0] left_file, right_file, out_file;
-    integer fd, seed, sel_start, sel_stop, sel_step, n_lines, starve, cam_gap, fault_seed, reset_at;
+    integer fd, seed, sel_start, sel_stop, sel_step, n_lines, starve, cam_gap, backpressure, fault_seed,
+            reset_at;
     initial begin
         if (!$value$plusargs("reset_at=%d", reset_at)) reset_at = 0;
         if (!$value$plusargs("starve=%d", starve)) starve = 0;
         if (!$value$plusargs("cam_gap=%d", cam_gap)) cam_gap = 0;
+        if (!$value$plusargs("backpressure=%d", backpressure)) backpressure = 0;
         if (!$value$plusargs("fault_seed=%d", fault_seed)) fault_seed = 1;
         if (!$value$plusargs("left=%s", left_file)) $fatal(1, "cosim_tb: +left=FILE missing");
         if (!$value$plusargs("right=%s", right_file)) $fatal(1, "cosim_tb: +right=FILE missing");
@@ -76,6 +80,7 @@ module cosim_tb #(parameter WIDTH = 640, parameter HEIGHT = 480, parameter DISP_
     end
     wire       host_enable = ({24'd0, fault_rng[7:0]} >= starve);
     wire       cam_hold = ({24'd0, fault_rng[15:8]} < cam_gap);
+    wire       disp_ready = ({24'd0, fault_rng[23:16]} >= backpressure);
 
     // ---- the cameras ----
     reg        sending;
@@ -120,7 +125,7 @@ module cosim_tb #(parameter WIDTH = 640, parameter HEIGHT = 480, parameter DISP_
         .cam_right__valid(pix_valid), .cam_right__payload(right_payload),
         .line_ready(line_ready),
         .sel_start(sel_start[15:0]), .sel_stop(sel_stop[15:0]), .sel_step(sel_step[15:0]),
-        .disp__valid(disp_valid), .disp__payload(disp_payload),
+        .disp__valid(disp_valid), .disp__ready(disp_ready), .disp__payload(disp_payload),
         .line_done(line_done), .line_cycles(line_cycles), .line_generations(line_generations),
         .line_best_cost(line_best_cost), .busy(busy)
     );
@@ -144,7 +149,7 @@ module cosim_tb #(parameter WIDTH = 640, parameter HEIGHT = 480, parameter DISP_
         end else begin
             if (run && !frame_done)
                 frame_cycles <= frame_cycles + 32'd1;
-            if (disp_valid)
+            if (disp_valid && disp_ready)
                 $fdisplay(fd, "D %0d %0d %h", disp_payload[DISP_BITS+15:DISP_BITS],
                           disp_payload[PAYLOAD_BITS-2:DISP_BITS+16], disp_payload[DISP_BITS-1:0]);
             if (line_done) begin
