@@ -188,9 +188,15 @@ def read_sequence(left: str, right: str, max_frames: int | None = None):
     return fl, fr, pairs()
 
 
-def _camera(args, width: int, height: int):
+def _camera(args, width: int, height: int, left_crop: int = 0):
+    """The warner's camera for frames of ``width`` x ``height`` (after ``left_crop`` columns were cut
+    from the left): the defaults scaled to the size, the user's values, and the principal point of the
+    rectification (``args.principal``, set by ``--calib``) moved by the crop."""
     base = Camera().scaled(width, height)
     fields = {}
+    principal = getattr(args, "principal", None)
+    if principal is not None:
+        fields["cx_px"], fields["cy_px"] = float(principal[0]) - left_crop, float(principal[1])
     for opt, name in (("focal_px", "focal_px"), ("baseline_m", "baseline_m"), ("camera_height_m", "height_m"),
                       ("horizon_row", "horizon_row")):
         v = getattr(args, opt)
@@ -244,7 +250,9 @@ def run(args) -> int:
         pairs = ((k, *rect.rectify(a, b, left_name=f"left frame {k}", right_name=f"right frame {k}"))
                  for k, a, b in pairs)
         source["calibration"] = {"files": list(args.calib), "focal_px": rect.focal_px,
-                                 "baseline_m": rect.baseline_m}
+                                 "baseline_m": rect.baseline_m,
+                                 "principal_point_px": [round(v, 3) for v in rect.principal_point]}
+        args.principal = rect.principal_point
         args.focal_px = args.focal_px or rect.focal_px
         args.baseline_m = args.baseline_m or rect.baseline_m
     first = next(pairs, None)
@@ -289,7 +297,7 @@ def _run_pairs(args, first, pairs, count, fps, matcher, stage, source, tagger=No
     if matcher in ("paper", "segment") and w - crop < 2 * spacing:
         raise UserError(f"frames are {w} pixels wide: the golden matcher needs at least {2 * spacing} (two "
                         f"control points {spacing} pixels apart)")
-    cam = _camera(args, w - crop, h)
+    cam = _camera(args, w - crop, h, crop // 2)
     if args.horizon_row is None and cam.horizon_row >= cam.height:
         raise UserError("camera: the horizon row lies below the image")
     total = min(x for x in (count, args.max_frames) if x) if (count or args.max_frames) else None

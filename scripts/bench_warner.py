@@ -28,8 +28,9 @@ import numpy as np  # noqa: E402
 
 from warner.camera import Camera  # noqa: E402
 from warner.ground import GroundEstimator  # noqa: E402
-from warner.obstacles import DetectorParams, Tracker, detect, trusted  # noqa: E402
+from warner.obstacles import DetectorParams, detect, trusted  # noqa: E402
 from warner.scenes import make_scene, render  # noqa: E402
+from warner.tracking import Tracker  # noqa: E402
 from warner.warning import WarningChain, WarningPolicy  # noqa: E402
 
 
@@ -82,7 +83,7 @@ def main(argv=None) -> int:
         c0 = time.process_time()
         df = trusted(d, rows, p, left, right)
         c1 = time.process_time()
-        g = est.update(df, rows, t)
+        g = est.update(df, rows, t, p.col_step)
         c2 = time.process_time()
         dets = detect(df, g.camera(cam), rows, p, prepared=True)
         c3 = time.process_time()

@@ -2,7 +2,8 @@
 
 A rectified pair, both cameras pitched down by the same angle and rolled by the same angle about
 their optical axes (``roll_deg``, positive: the right side lower; the baseline then tilts with it). Image
-coordinates: column ``u`` to the right, row ``v`` down, principal point at the image centre. World
+coordinates: column ``u`` to the right, row ``v`` down, from the principal point ``(cx, cy)`` (the
+image centre unless the rectification says otherwise: ``cx_px``, ``cy_px``). World
 coordinates relative to the rig: ``x`` to the right, ``forward`` along the walking direction
 (horizontal), ``height`` above the floor the walker stands on.
 
@@ -54,8 +55,12 @@ class Camera:
     height_m : height of the cameras above the floor in metres (> 0).
     horizon_row : image row of the horizon; less than ``cy`` when the cameras look down. Any
         finite row is accepted as long as the pitch it implies lies within +-60 degrees.
-    width, height : image size in pixels; the principal point is ``((width - 1) / 2, (height - 1) / 2)``.
+    width, height : image size in pixels.
     roll_deg : roll about the optical axis in degrees (positive: the right side lower), within +-30.
+    cx_px, cy_px : the principal point (column, row) of the rectified images; None (the default) is
+        the image centre ``((width - 1) / 2, (height - 1) / 2)``. A calibrated rig's rectification puts
+        it elsewhere (``rig.Rectifier.principal_point``, 11 px from the centre on EuRoC): every
+        bearing, the floor's plane and the horizon row's pitch are measured from it.
     """
 
     focal_px: float = 500.0
@@ -65,6 +70,8 @@ class Camera:
     width: int = 640
     height: int = 480
     roll_deg: float = 0.0
+    cx_px: float | None = None
+    cy_px: float | None = None
 
     def __post_init__(self):
         def check(ok, msg):
@@ -83,6 +90,11 @@ class Camera:
             check(isinstance(v, int) and not isinstance(v, bool) and v > 0,
                   f"image {name} must be a positive integer, not {v!r}")
         check(abs(self.roll_deg) <= 30, f"roll must be within +-30 degrees, not {self.roll_deg!r}")
+        for name, size in (("cx_px", self.width), ("cy_px", self.height)):
+            v = getattr(self, name)
+            check(v is None or (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                                and -0.5 <= v <= size - 0.5),
+                  f"principal point {name} must lie in the image (0 .. {size - 1}), not {v!r}")
         check(abs(self.pitch_deg) <= 60,
               f"horizon row {self.horizon_row!r} implies a pitch of {self.pitch_deg:.0f} degrees "
               "(beyond +-60)")
@@ -90,11 +102,13 @@ class Camera:
     # ---- derived -------------------------------------------------------------------------------
     @property
     def cx(self) -> float:
-        return (self.width - 1) / 2.0
+        """Column of the principal point (the image centre unless ``cx_px`` is given)."""
+        return (self.width - 1) / 2.0 if self.cx_px is None else float(self.cx_px)
 
     @property
     def cy(self) -> float:
-        return (self.height - 1) / 2.0
+        """Row of the principal point (the image centre unless ``cy_px`` is given)."""
+        return (self.height - 1) / 2.0 if self.cy_px is None else float(self.cy_px)
 
     @property
     def pitch(self) -> float:
@@ -126,11 +140,14 @@ class Camera:
         sx = width / self.width
         sy = height / self.height
         horizon = (self.horizon_row + 0.5) * sy - 0.5
+        cx = None if self.cx_px is None else (self.cx_px + 0.5) * sx - 0.5
+        cy = None if self.cy_px is None else (self.cy_px + 0.5) * sy - 0.5
         return dataclasses.replace(self, focal_px=self.focal_px * sx, horizon_row=horizon,
-                                   width=width, height=height)
+                                   width=width, height=height, cx_px=cx, cy_px=cy)
 
     def describe(self) -> dict:
         d = dataclasses.asdict(self)
+        d["cx_px"], d["cy_px"] = round(self.cx, 3), round(self.cy, 3)
         d["pitch_deg"] = round(self.pitch_deg, 3)
         d["nearest_floor_m"] = round(self.floor_distance(self.height - 1), 3)
         return d

@@ -34,7 +34,8 @@ a wall). When the ground is not measured, or refused, the estimate is the last g
 default glasses camera), ``source="prior"``. Once settled (after ``settle_frames`` measurements),
 a measured height more than ``max_height_step_m`` (0.1 m) from the estimate is refused outright:
 the wearer's eye height does not jump, so that plane is a stair's tread or the floor beyond a
-kerb (a drop-off), not the ground. Measurements refused for ``relock_s`` in a row that agree
+kerb (a drop-off), not the ground; but such a plane is parallel to the ground, so its pitch and roll
+are taken (``source="orientation"``, the height held). Measurements refused for ``relock_s`` in a row that agree
 with each other (and keep the height) restart the filter (the glasses were pushed up or down).
 """
 
@@ -51,7 +52,7 @@ from .camera import Camera
 __all__ = ["GroundParams", "GroundFit", "GroundEstimate", "GroundEstimator", "fit_ground", "plane_to_pose",
            "SOURCES"]
 
-SOURCES = ("measured", "fallback", "prior")
+SOURCES = ("measured", "orientation", "fallback", "prior")
 
 
 @dataclass(frozen=True)
@@ -95,6 +96,8 @@ class GroundParams:
     relock_height_m: float = 0.1      # ... onto a ground at most this much higher or lower
     max_height_step_m: float = 0.1    # a measured height this far from the estimate is refused: the
                                       # floor beyond a stair's edge or a tread is a drop-off, not the ground
+    orient_step_deg: float = 0.0      # a parallel plane's pitch and roll are taken within this of the
+                                      # estimate (0: never)
     settle_frames: int = 5            # ... once this many measurements have been taken (the first
                                       # one, with no history, may be 10-15 cm off with a level camera)
 
@@ -131,8 +134,8 @@ class GroundEstimate:
     height_m: float
     horizon_row: float
     confidence: float         # 0..1: the measurement's support (0 when not measured this frame)
-    source: str               # measured | fallback | prior
-    reason: str = ""          # why the ground was not measured (fallback, prior)
+    source: str               # measured | orientation (pitch and roll measured, height held) | fallback | prior
+    reason: str = ""          # why the ground was not (fully) measured (orientation, fallback, prior)
     inliers: int = 0
     age_s: float = 0.0        # since the last accepted measurement
     measured: GroundFit | None = None
@@ -151,8 +154,9 @@ class GroundEstimate:
             out["age_s"] = round(self.age_s, 3)
         m = self.measured
         if m is not None and m.ok and self.source != "measured":
-            out["refused"] = {"pitch_deg": round(m.pitch_deg, 3), "roll_deg": round(m.roll_deg, 3),
-                              "height_m": round(m.height_m, 4)}
+            out["plane" if self.source == "orientation" else "refused"] = {
+                "pitch_deg": round(m.pitch_deg, 3), "roll_deg": round(m.roll_deg, 3),
+                "height_m": round(m.height_m, 4)}
         return out
 
 
@@ -225,26 +229,33 @@ def _plane_ransac(A, d, tol, cam: Camera, p: GroundParams, rng, extra=None):
         return None
     coef = coef[ok]
     sub = slice(None) if n <= p.ransac_points else rng.choice(n, p.ransac_points, replace=False)
-    res = np.abs(A[sub].astype(np.float32) @ coef.T.astype(np.float32) - d[sub, None].astype(np.float32))
-    score = (res <= tol[sub, None].astype(np.float32)).sum(axis=0)
+    ds = d[sub].astype(np.float32)
+    res = np.abs(A[sub].astype(np.float32) @ coef.T.astype(np.float32) - ds[:, None])
+    # each inlier counts by its disparity squared (a height's information): of two parallel planes,
+    # the walker's floor (in front, near) wins over a lower one seen farther (beyond a drop-off)
+    score = (ds * ds) @ (res <= tol[sub, None].astype(np.float32))
     return coef[int(np.argmax(score))]
 
 
 def fit_ground(disparity: np.ndarray, rows, cam: Camera, params: GroundParams | None = None,
-               seed: int = 0, predicted: tuple | None = None) -> GroundFit:
+               seed: int = 0, predicted: tuple | None = None, map_col_step: int = 1) -> GroundFit:
     """Measure the floor plane in one left-view disparity map (its rows ``rows``; NaN unknown).
 
     Only ``cam``'s focal length, baseline and image size are used; its pitch, roll and height are
     what is measured. ``seed`` seeds the RANSAC (a frame's result does not depend on the others).
     ``predicted`` (pitch deg, roll deg, height m, and their standard deviations) is where the
     ground is expected: the candidates are then the pixels near that plane (tracking), and the
-    v-disparity search runs only when too few are there (acquisition)."""
+    v-disparity search runs only when too few are there (acquisition). ``map_col_step``: the map
+    holds every map_col_step-th image column from column 0 (:func:`warner.obstacles.trusted`)."""
     p = params or GroundParams()
     rng = np.random.default_rng(seed)
     d_all = np.asarray(disparity, dtype=np.float32)
     rows = np.arange(d_all.shape[0]) if rows is None else np.asarray(rows, dtype=np.float64)
-    cols = np.arange(p.col_step // 2, d_all.shape[1], p.col_step)
-    d = d_all[:, cols]
+    mcs = max(1, int(map_col_step))
+    idx = np.arange(p.col_step // 2, d_all.shape[1] * mcs, p.col_step) // mcs
+    idx = idx[idx < d_all.shape[1]]
+    cols = idx * mcs                                  # their image columns
+    d = d_all[:, idx]
     ok = np.isfinite(d) & (d > p.min_disparity_px)
     rr, cc = np.nonzero(ok)
     n_cand = len(rr)
@@ -305,8 +316,8 @@ def _acquire(rr, dv, vv, uu, A, tol, rows, cam: Camera, p: GroundParams, rng, ne
     vdisp = np.bincount(cell, minlength=len(rows) * nb).reshape(len(rows), nb).astype(np.float64)
     peak = vdisp >= np.maximum(2.0, 0.3 * vdisp.max(axis=1, keepdims=True))
     ri, bi = np.nonzero(peak)
-    line = _line_ransac(rows[ri].astype(np.float64), (bi + 0.5) * p.bin_px, np.sqrt(vdisp[ri, bi]), cam, p,
-                        rng)
+    dc = (bi + 0.5) * p.bin_px
+    line = _line_ransac(rows[ri].astype(np.float64), dc, np.sqrt(vdisp[ri, bi]) * dc * dc, cam, p, rng)
     if line is None:
         return GroundFit(False, "no floor line in the v-disparity")
     s, h = line[0], line[1]
@@ -387,9 +398,11 @@ class GroundEstimator:
         self.frames = 0
         self.prior_given = bool(prior_given)
         self.n_good = 0             # measurements taken since the filter (re)started
+        self.last_orient_t: float | None = None   # last pitch and roll taken from a parallel plane
 
-    def update(self, disparity, rows, t_s: float) -> GroundEstimate:
-        """One frame's map at time ``t_s``: the estimate the detector is to use for it."""
+    def update(self, disparity, rows, t_s: float, map_col_step: int = 1) -> GroundEstimate:
+        """One frame's map at time ``t_s`` (every ``map_col_step``-th image column): the estimate the
+        detector is to use for it."""
         p = self.p
         dt = 1.0 / self.fps if self.last_t is None else max(t_s - self.last_t, 1e-3)
         self.last_t = t_s
@@ -399,7 +412,8 @@ class GroundEstimator:
         predicted = None
         if self.last_good_t is not None or self.prior_given:
             predicted = tuple(self.x) + tuple(np.sqrt(self.P))
-        fit = fit_ground(disparity, rows, self.cam, p, seed=self.frames, predicted=predicted)
+        fit = fit_ground(disparity, rows, self.cam, p, seed=self.frames, predicted=predicted,
+                         map_col_step=map_col_step)
         self.frames += 1
         reason = fit.why
         if fit.ok:
@@ -417,6 +431,19 @@ class GroundEstimator:
                 self.refused = []
                 self.n_good += 1
                 return self._estimate("measured", fit, "")
+            if (p.orient_step_deg > 0 and gate[0] and gate[1] and not gate[2] and self.n_good >= p.settle_frames
+                    and abs(innov[0]) <= p.orient_step_deg and abs(innov[1]) <= p.orient_step_deg):
+                # a plane parallel to the ground at another height (the floor beyond a drop-off, a
+                # stair's tread): not the ground, but it has the ground's orientation. The pitch and
+                # roll are taken from it (a bobbing head is followed while the floor in front is out
+                # of view), the height is held
+                K = self.P[:2] / (self.P[:2] + R[:2])
+                self.x[:2] = self.x[:2] + K * innov[:2]
+                self.P[:2] = (1 - K) * self.P[:2]
+                self.last_orient_t = t_s
+                return self._estimate("orientation", fit, (
+                    f"height held: the plane found is {innov[2]:+.2f} m from the ground's height (a "
+                    f"parallel surface, e.g. beyond a drop-off); its pitch and roll are taken"))
             # refused; a run of refusals that agree with each other restarts the filter
             self.refused.append((t_s, z, R))
             self.refused = [e for e in self.refused if e[0] > t_s - p.relock_s - 1e-9]
@@ -441,6 +468,6 @@ class GroundEstimator:
         p_full = self.p.full_support
         pitch, roll, height = (float(v) for v in self.x)
         age = 0.0 if self.last_good_t is None or source == "measured" else self.last_t - self.last_good_t
-        conf = float(min(1.0, fit.support / p_full)) if source == "measured" else 0.0
+        conf = float(min(1.0, fit.support / p_full)) if source in ("measured", "orientation") else 0.0
         return GroundEstimate(pitch, roll, height, _horizon(pitch, self.cam), conf, source, reason,
                               fit.inliers, float(age), fit)

@@ -68,6 +68,9 @@ class DetectorParams:
     depth_jump: float = 0.15          # relative disparity jump that separates two regions
     depth_jump_px: float = 1.5        # ... and at least this many pixels
     close_px: int = 7                 # closing that joins the pieces of one surface across holes
+    rim_rows: int = 2                 # a drop-off's edge: the floor within this many map rows below it
+    col_step: int = 2                 # the robust rule works on every col_step-th column (the map's
+                                      # rows are every 4th line already; 2 columns still resolve 1 cm at 1 m)
 
     def __post_init__(self):
         if self.rule not in RULES:
@@ -76,6 +79,8 @@ class DetectorParams:
             raise ValueError(f"top_fraction must be in (0, 1), not {self.top_fraction!r}")
         if self.median_ksize not in (0, 3, 5):
             raise ValueError(f"median_ksize must be 0, 3 or 5, not {self.median_ksize!r}")
+        if not (isinstance(self.col_step, int) and 1 <= self.col_step <= 4):
+            raise ValueError(f"col_step must be 1 .. 4, not {self.col_step!r}")
 
 
 @dataclass
@@ -181,21 +186,23 @@ def _paper_detect(d, rows, cam: Camera, p: DetectorParams) -> FrameDetections:
 
 
 # ---- the default: camera model, floor, corridor ---------------------------------------------------
-def _kernel(step: int, size: int = 3) -> np.ndarray:
-    """A size x size structuring element (the paper's is 3x3) on a map of every ``step``-th image row."""
-    return np.ones((max(1, int(round(size / step))) | 1, size), np.uint8)
+def _kernel(step: int, size: int = 3, col_step: int = 1) -> np.ndarray:
+    """A size x size structuring element (the paper's is 3x3) on a map of every ``step``-th image row
+    and every ``col_step``-th column."""
+    return np.ones((max(1, int(round(size / step))) | 1, max(1, int(round(size / col_step))) | 1), np.uint8)
 
 
-def _median(d: np.ndarray, k: int, step: int) -> np.ndarray:
+def _median(d: np.ndarray, k: int, step: int, col_step: int = 1) -> np.ndarray:
     """k x k median in image pixels, ignoring NaN, on a map of every ``step``-th row (k columns,
-    about k/step rows). NaN where the whole window is NaN."""
+    about k/step rows), at every ``col_step``-th column (from column 0; the window still spans k
+    neighbouring columns). NaN where the whole window is NaN."""
     kh = max(1, int(round(k / step))) | 1
     pad = np.pad(np.asarray(d, np.float32), ((kh // 2, kh // 2), (k // 2, k // 2)), mode="edge")
-    win = np.lib.stride_tricks.sliding_window_view(pad, (kh, k)).reshape(d.shape + (kh * k,))
     # np.nanmedian, fast: sorting puts the NaN last; the median of the n finite values is the mean
     # of the sorted values (n - 1) // 2 and n // 2 (one value when n is odd); all-NaN stays NaN
     if kh == 1 and k == 5:
-        return _median5([pad[:, i:i + d.shape[1]] for i in range(5)])
+        return _median5([pad[:, i:i + d.shape[1]:col_step] for i in range(5)])
+    win = np.lib.stride_tricks.sliding_window_view(pad, (kh, k)).reshape(d.shape + (kh * k,))[:, ::col_step]
     srt = np.sort(win, axis=-1)
     n = np.isfinite(srt).sum(axis=-1)
     lo = np.take_along_axis(srt, np.maximum((n - 1) // 2, 0)[..., None], axis=-1)[..., 0]
@@ -209,9 +216,16 @@ def _median5(win: list) -> np.ndarray:
     the middle of the finite ones. Equal to ``np.nanmedian`` of their stack (float32)."""
     fin = [np.isfinite(w) for w in win]
     v = [np.where(f, w, np.float32(np.inf)) for f, w in zip(fin, win)]
+    # the sorting network, without the comparators whose larger output is never used again (only
+    # the three smallest values are needed)
     for i, j in ((0, 1), (3, 4), (2, 4), (2, 3), (0, 3), (0, 2), (1, 4), (1, 3), (1, 2)):
-        v[i], v[j] = np.minimum(v[i], v[j]), np.maximum(v[i], v[j])
-    n = sum(f.astype(np.int8) for f in fin)
+        if (i, j) in ((1, 4), (1, 3)):
+            v[i] = np.minimum(v[i], v[j])
+        else:
+            v[i], v[j] = np.minimum(v[i], v[j]), np.maximum(v[i], v[j])
+    n = fin[0].astype(np.int8)
+    for f in fin[1:]:
+        n += f
     lo = np.where(n >= 5, v[2], np.where(n >= 3, v[1], v[0]))
     hi = np.where(n >= 4, v[2], np.where(n >= 2, v[1], v[0]))
     with np.errstate(invalid="ignore"):
@@ -280,29 +294,53 @@ def _cuts(d: np.ndarray, p: DetectorParams) -> np.ndarray:
 
 def trusted(d, rows, p: DetectorParams, left=None, right=None) -> np.ndarray:
     """Step 1 of the robust rule: the map where texture and the two images' agreement trust it,
-    5x5-median filtered; NaN elsewhere (float32). The ground estimate reads this map too."""
+    5x5-median filtered; NaN elsewhere (float32). The ground estimate reads this map too.
+
+    The result holds every ``p.col_step``-th column of the map (image columns 0, col_step, ...;
+    the median's window still spans its 5 neighbouring columns): what :func:`detect` (with
+    ``prepared=True``) and :func:`warner.ground.fit_ground` (``map_col_step``) are given."""
     d = np.asarray(d, dtype=np.float32)
     rows = np.asarray(rows)
     step = _row_step(rows)
+    cs = p.col_step
     valid = np.isfinite(d) & (d > 0.25)
     if left is not None and p.texture_min > 0:
         valid &= texture_mask(left, p.texture_min, step)
     if left is not None and right is not None and p.min_confidence > -1:
         with np.errstate(invalid="ignore"):
             valid &= match_confidence(left, right, d) >= p.min_confidence
-    df = np.where(valid, d, np.nan).astype(np.float32)
+    df = np.where(valid, d, np.float32(np.nan))
     if p.median_ksize:
-        df = _median(df, p.median_ksize, step)
-        valid &= np.isfinite(df) & (df > 0.25)
-    return np.where(valid, df, np.nan).astype(np.float32)
+        df = _median(df, p.median_ksize, step, cs)
+        valid = valid[:, ::cs] & (df > 0.25)
+    else:
+        df, valid = df[:, ::cs], valid[:, ::cs]
+    return np.where(valid, df, np.float32(np.nan))
 
 
 def _robust_detect(d, rows, cam: Camera, p: DetectorParams, left=None, right=None,
                    prepared: bool = False) -> FrameDetections:
+    cs = p.col_step
     step = _row_step(rows)
     df = d if prepared else trusted(d, rows, p, left, right)
+    cols = np.arange(0, cam.width, cs)
+    if df.shape[1] != len(cols):
+        raise ValueError(f"a prepared map of {df.shape[1]} columns does not hold every {cs}-th of "
+                         f"{cam.width}")
+    fdet = _robust_regions(df, rows, cols, cam, p, step, cs)
+    if cs > 1:
+        # the per-pixel outputs at the image's columns (each map column stands for cs of them)
+        up = (lambda a: np.repeat(a, cs, axis=1)[:, :cam.width])
+        fdet.labels, fdet.classes, fdet.corridor = up(fdet.labels), up(fdet.classes), up(fdet.corridor)
+    return fdet
+
+
+def _robust_regions(df, rows, cols, cam: Camera, p: DetectorParams, step: int, cs: int) -> FrameDetections:
+    """The robust rule's steps 2-5 on a trusted map of the image columns ``cols``."""
+    d = df
+    area = step * cs             # image pixels per map pixel
     valid = np.isfinite(df)
-    x, fwd, h = cam.points(df, rows, dtype=np.float32)
+    x, fwd, h = cam.points(df, rows, cols, dtype=np.float32)
     with np.errstate(invalid="ignore", divide="ignore"):
         sigma_h = np.abs(cam.height_m - h) * p.disparity_sigma_px / df
         tol = np.maximum(p.floor_min_m, p.floor_k * sigma_h)
@@ -310,7 +348,7 @@ def _robust_detect(d, rows, cam: Camera, p: DetectorParams, left=None, right=Non
         floor = near & (np.abs(h) <= tol)
         above = near & (h > tol) & (h <= cam.height_m + p.head_clearance_m)
         # below the horizon (two rows down, in every column: the roll tilts it)
-        below_floor_rows = (cam.floor_disparity(rows[:, None], np.arange(d.shape[1])[None, :])
+        below_floor_rows = (cam.floor_disparity(rows[:, None], cols[None, :])
                             > cam.floor_disparity(cam.horizon_row + 2))
         drop = near & below_floor_rows & (h < -np.maximum(tol, p.drop_min_m))
     classes = np.zeros(d.shape, np.uint8)
@@ -321,16 +359,16 @@ def _robust_detect(d, rows, cam: Camera, p: DetectorParams, left=None, right=Non
 
     dets = []
     labels = np.zeros(d.shape, np.int32)
-    min_area = max(1, p.min_area_px // step)
+    min_area = max(1, p.min_area_px // area)
     cuts = _cuts(df, p)
-    k3 = _kernel(step)
+    k3 = _kernel(step, 3, cs)
     corridor = np.abs(x) <= p.corridor_m
 
     # obstacles and overhangs: the paper's 3x3 erosion and dilation remove specks; a closing joins
     # the pieces of one surface across the holes the texture and agreement tests leave; regions are
     # never joined across a depth discontinuity
     m = cv2.dilate(cv2.erode(above.astype(np.uint8), k3), k3)
-    kc = _kernel(step, p.close_px)
+    kc = _kernel(step, p.close_px, cs)
     m = cv2.erode(cv2.dilate(m, kc), kc).astype(bool) & ~cuts & ~(valid & ~above)
     n, lab, stats = _regions(m, connectivity=4)
     found = []
@@ -338,7 +376,7 @@ def _robust_detect(d, rows, cam: Camera, p: DetectorParams, left=None, right=Non
         sel = (lab == k) & above
         if sel.sum() < min_area:
             continue
-        det = _describe(sel, "obstacle", rows, x, fwd, h, cam, p, step)
+        det = _describe(sel, "obstacle", rows, cols, x, fwd, h, p, area)
         if det is not None:
             found.append((sel, det))
     # pieces of one object (split by a hole or a cut inside it): one above the other, at one distance
@@ -349,11 +387,11 @@ def _robust_detect(d, rows, cam: Camera, p: DetectorParams, left=None, right=Non
             for j in range(i + 1, len(found)):
                 a, b = found[i][1], found[j][1]
                 near = abs(a.distance_m - b.distance_m) <= 0.3 + 0.05 * max(a.distance_m, b.distance_m)
-                cols = min(a.box[2], b.box[2]) >= max(a.box[0], b.box[0])
+                overlap = min(a.box[2], b.box[2]) >= max(a.box[0], b.box[0])
                 gap = max(a.box[1], b.box[1]) - min(a.box[3], b.box[3])
-                if near and cols and gap <= 3 * step + 3:
+                if near and overlap and gap <= 3 * step + 3:
                     sel = found[i][0] | found[j][0]
-                    det = _describe(sel, "obstacle", rows, x, fwd, h, cam, p, step)
+                    det = _describe(sel, "obstacle", rows, cols, x, fwd, h, p, area)
                     found[i] = (sel, det)
                     del found[j]
                     merged = True
@@ -380,36 +418,53 @@ def _robust_detect(d, rows, cam: Camera, p: DetectorParams, left=None, right=Non
         xs = x[sel]
         if np.percentile(xs, 95) - np.percentile(xs, 5) < p.drop_min_width_m:
             continue
-        det = _describe(sel, "drop-off", rows, x, fwd, h, cam, p, step)
+        det = _describe(sel, "drop-off", rows, cols, x, fwd, h, p, area)
         if det is None:
             continue
-        # the near edge: where the floor stops, i.e. the floor distance at the region's lower rim
+        # the near edge: where the floor stops. Measured where the map sees it: the floor pixels just
+        # below the region's lower rim, in its columns (their disparity is the edge's distance, and a
+        # pitch error of the ground hardly changes it); else the floor distance of the rim's row
         part = sel & (np.abs(x) <= p.corridor_m) if det.in_path else sel
         rr, cc = np.nonzero(part)
-        low = np.full(d.shape[1], -1, np.int64)   # each column's lowest row of the region
-        np.maximum.at(low, cc, rows[rr])
-        rim = low[low >= 0]
-        edge_row = float(np.percentile(rim, 75)) + step / 2.0
-        edge_col = float(np.median(cc)) if cam.roll_deg else None
-        det.distance_m = float(cam.floor_distance(min(edge_row, cam.height - 1), edge_col))
-        det.bounded = det.touches_bottom  # the edge itself is below the view
+        low = np.full(d.shape[1], -1, np.int64)   # each column's lowest map row of the region
+        np.maximum.at(low, cc, rr)
+        ccol = np.flatnonzero(low >= 0)
+        rim = rows[low[ccol]]
+        lo = low[ccol]
+        below = [floor[np.minimum(lo + k, d.shape[0] - 1), ccol] & (lo + k < d.shape[0])
+                 for k in range(1, p.rim_rows + 1)]
+        fb_ = np.stack([fwd[np.minimum(lo + k, d.shape[0] - 1), ccol] for k in range(1, p.rim_rows + 1)])
+        ok = np.stack(below)
+        at_rim = ok.any(axis=0)
+        if at_rim.sum() * 4 >= len(ccol) and at_rim.sum() >= 3:
+            # per column the nearest floor row below the rim; the edge is the 25th percentile of them
+            first = np.argmax(ok, axis=0)
+            dist_cols = fb_[first, np.arange(len(ccol))][at_rim]
+            det.distance_m = float(np.percentile(dist_cols, 25))
+            det.bounded = False
+        else:
+            edge_row = float(np.percentile(rim, 75)) + step / 2.0
+            edge_col = float(np.median(cols[cc])) if cam.roll_deg else None
+            det.distance_m = float(cam.floor_distance(min(edge_row, cam.height - 1), edge_col))
+            det.bounded = det.touches_bottom  # the edge itself is below the view
         det.label = len(dets) + 1
         labels[sel] = det.label
         dets.append(det)
     return FrameDetections(dets, labels, rows, classes, corridor)
 
 
-def _describe(sel, kind, rows, x, fwd, h, cam: Camera, p: DetectorParams, step: int):
+def _describe(sel, kind, rows, cols, x, fwd, h, p: DetectorParams, area: int):
     # the region's bounding box first: the same pixels in the same order, from much smaller arrays
     ri, ci = np.flatnonzero(sel.any(axis=1)), np.flatnonzero(sel.any(axis=0))
     if not len(ri):
         return None
     win = (slice(ri[0], ri[-1] + 1), slice(ci[0], ci[-1] + 1))
-    box = (int(ci[0]), int(rows[ri[0]]), int(ci[-1]), int(rows[ri[-1]]))
+    cs = int(cols[1] - cols[0]) if len(cols) > 1 else 1
+    box = (int(cols[ci[0]]), int(rows[ri[0]]), int(cols[ci[-1]]) + cs - 1, int(rows[ri[-1]]))
     sw = sel[win]
     xs, fs, hs = x[win][sw], fwd[win][sw], h[win][sw]
     inp = np.abs(xs) <= p.corridor_m
-    in_path = int(inp.sum()) * step >= p.min_in_path_px
+    in_path = int(inp.sum()) * area >= p.min_in_path_px
     bottom = sel[-1]
     if in_path:
         # what the walker would run into is the part inside the corridor: its distance, bearing,
@@ -426,7 +481,7 @@ def _describe(sel, kind, rows, x, fwd, h, cam: Camera, p: DetectorParams, step: 
         return None
     h_lo, h_hi = np.percentile(hs, [5, 95])
     return Detection(kind, dist, xn, float(math.degrees(math.atan2(xn, max(fn, 1e-3)))), bool(in_path),
-                     box, int(sw.sum()) * step, float(h_lo), float(h_hi), bool(bottom.any()), 0)
+                     box, int(sw.sum()) * area, float(h_lo), float(h_hi), bool(bottom.any()), 0)
 
 
 def detect(disparity: np.ndarray, cam: Camera, rows=None, params: DetectorParams | None = None,
@@ -437,7 +492,8 @@ def detect(disparity: np.ndarray, cam: Camera, rows=None, params: DetectorParams
     ``disparity`` holds the map's computed rows only (NaN where unknown), ``rows`` their image rows
     (default 0 .. H-1); ``left`` and ``right`` the images' same rows (optional: the texture test
     needs ``left``, the agreement test both). ``prepared``: the map is already :func:`trusted`
-    (the robust rule then skips its step 1). ``cam`` is the ground of this frame: its pitch, roll
+    (every ``col_step``-th column; the robust rule then skips its step 1). The labels, classes and
+    corridor of the result are at the image's full width. ``cam`` is the ground of this frame: its pitch, roll
     and height (from :mod:`warner.ground`, or fixed).
     """
     p = params or DetectorParams()
@@ -445,8 +501,10 @@ def detect(disparity: np.ndarray, cam: Camera, rows=None, params: DetectorParams
     rows = np.arange(d.shape[0]) if rows is None else np.asarray(rows, dtype=np.int64)
     if d.ndim != 2 or d.shape[0] != len(rows):
         raise ValueError(f"disparity of shape {d.shape} does not match {len(rows)} rows")
-    if d.shape[1] != cam.width:
-        raise ValueError(f"disparity is {d.shape[1]} wide but the camera {cam.width}")
+    width = len(range(0, cam.width, p.col_step)) if (prepared and p.rule == "robust") else cam.width
+    if d.shape[1] != width:
+        raise ValueError(f"disparity is {d.shape[1]} wide but the camera {cam.width}"
+                         + (f" (every {p.col_step}-th column: {width})" if width != cam.width else ""))
     if p.rule == "robust":
         return _robust_detect(d, rows, cam, p, left, right, prepared)
     return _paper_detect(d, rows, cam, p)

@@ -214,7 +214,8 @@ class WarningChain:
         rows = np.arange(np.shape(disparity)[0]) if rows is None else np.asarray(rows)
         robust = self.detector.rule == "robust"
         d = trusted(disparity, rows, self.detector, left, right) if robust else disparity
-        g = self._ground.update(d, rows, t_s) if self.estimate_ground else None
+        mcs = self.detector.col_step if robust else 1
+        g = self._ground.update(d, rows, t_s, mcs) if self.estimate_ground else None
         cam = self.camera if g is None else g.camera(self.camera)
         dets = detect(d, cam, rows, self.detector, left, right, prepared=robust)
         if tagger is not None:
