@@ -7,8 +7,10 @@
 chain per frame: the trust tests and median (``trusted``), the ground estimate
 (``warner.ground``), detection, tracking and the policy. Times are CPU seconds of this process
 (``time.process_time``) with one thread for OpenCV and numpy's BLAS, so other jobs on the machine
-inflate them less than wall-clock time; the load average is printed with them. The budget is
-20 ms per frame (``--budget-ms``); the exit status is 1 when the median frame is over it.
+inflate them less than wall-clock time (also printed, ``wall_*``); the load average before and after
+and the CPUs the process may run on are printed with them. Run it on one core:
+``taskset -c 0 .venv/bin/python scripts/bench_warner.py``. The budget is 20 ms per frame
+(``--budget-ms``); the exit status is 1 when the median frame's CPU time is over it.
 """
 
 from __future__ import annotations
@@ -92,21 +94,30 @@ def main(argv=None) -> int:
         for name, v in zip(stages, (c1 - c0, c2 - c1, c3 - c2, c4 - c3)):
             stages[name].append(1000 * v)
     # the whole chain, frame by frame (each pass a fresh chain: the tracks and the ground start over)
-    per_pass = []
+    per_pass, per_pass_wall = [], []
+    load0 = os.getloadavg()
     for _ in range(args.repeat):
         chain = WarningChain(cam, sc.fps)
-        ts = []
+        ts, ws = [], []
         for t, d, left, right in frames:
-            c0 = time.process_time()
+            w0, c0 = time.perf_counter(), time.process_time()
             chain.step(d, rows, t, left, right)
             ts.append(time.process_time() - c0)
+            ws.append(time.perf_counter() - w0)
         per_pass.append(ts)
+        per_pass_wall.append(ws)
     best = np.min(np.array(per_pass), axis=0) * 1000
+    best_wall = np.min(np.array(per_pass_wall), axis=0) * 1000
     res = {"frames": len(frames), "size": "640x480", "line_step": args.line_step, "matcher": args.matcher,
            "median_ms": round(float(np.median(best)), 2), "p90_ms": round(float(np.percentile(best, 90)), 2),
            "max_ms": round(float(best.max()), 2),
+           "wall_median_ms": round(float(np.median(best_wall)), 2),
+           "wall_max_ms": round(float(best_wall.max()), 2),
            "stages_median_ms": {k: round(float(np.median(v)), 2) for k, v in stages.items()},
-           "load_average": [round(x, 2) for x in os.getloadavg()], "budget_ms": args.budget_ms}
+           "load_average_before": [round(x, 2) for x in load0],
+           "load_average": [round(x, 2) for x in os.getloadavg()],
+           "cpus": sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
+           "budget_ms": args.budget_ms}
     print(json.dumps(res, indent=1))
     if args.json:
         with open(args.json, "w") as f:

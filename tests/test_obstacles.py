@@ -131,6 +131,93 @@ def test_drop_off_where_the_floor_is_lower():
     assert dr.distance_m == pytest.approx(edge, rel=0.05)
 
 
+def stair_map(cam, edge, drop, rows):
+    """The floor of ``cam`` up to ``edge`` m ahead, a floor ``drop`` m lower beyond it."""
+    d, rows = floor_map(cam, rows)
+    far = cam.floor_distance(rows) > edge
+    lower = dataclasses.replace(cam, height_m=cam.height_m + drop)
+    d[far] = np.repeat(lower.floor_disparity(rows)[:, None], cam.width, axis=1)[far]
+    d[d <= 0.3] = np.nan
+    return d
+
+
+@pytest.mark.parametrize("pitch_error_deg", [-1.0, 0.0, 1.0])
+def test_drop_off_edge_from_the_floors_disparity_not_the_ground_estimate(pitch_error_deg):
+    """The edge's distance is the disparity of the floor just before it: a ground estimate a degree
+    off (as a level head's is beyond a stair's edge) moves the floor distance of the edge's row by
+    4-5 %, the edge's own distance by 2.5 % at most."""
+    rows = np.arange(0, 480, 4)
+    d = stair_map(CAM, 3.5, 0.6, rows)
+    off = dataclasses.replace(CAM, horizon_row=CAM.cy - CAM.focal_px * math.tan(
+        CAM.pitch + math.radians(pitch_error_deg)))
+    (dr,) = [x for x in detect(d, off, rows).detections if x.kind == "drop-off"]
+    assert dr.in_path and not dr.bounded
+    assert dr.distance_m == pytest.approx(3.5, rel=0.025)
+    if pitch_error_deg:   # what the rim's row gave (the old rule)
+        assert abs(off.floor_distance(CAM.project(0.0, 3.5, 0.0)[1]) - 3.5) > 0.04 * 3.5
+
+
+def test_drop_off_beyond_the_view_is_only_bounded():
+    """No floor below the region's rim in view (the edge has left the bottom of the image): the
+    distance is the bottom row's floor distance, an upper bound."""
+    rows = np.arange(0, 480, 4)
+    d = stair_map(CAM, 1.5, 0.6, rows)   # the floor is in view from 1.97 m: the edge is below it
+    (dr,) = detect(d, CAM, rows).detections
+    assert dr.kind == "drop-off" and dr.bounded and dr.distance_m >= 1.5
+
+
+@pytest.mark.parametrize("col_step", [1, 2, 3])
+def test_column_step_keeps_the_detections_and_full_width_outputs(col_step):
+    rows = np.arange(0, 480, 4)
+    d, rows = floor_map(rows=rows)
+    d = paint_box(d, rows, CAM, -0.3, 0.1, 0.0, 0.8, 3.0)
+    p = DetectorParams(col_step=col_step)
+    fd = detect(d, CAM, rows, p)
+    (ob,) = fd.detections
+    assert ob.kind == "obstacle" and ob.in_path and ob.distance_m == pytest.approx(3.0, rel=0.03)
+    assert fd.full("labels").shape == d.shape and fd.full("classes").shape == d.shape
+    assert fd.labels.shape == (len(rows), len(range(0, 640, col_step)))
+    u0, _, u1, _ = ob.box
+    assert CAM.project(-0.3, 3.0, 0.4)[0] - 4 <= u0 and u1 <= CAM.project(0.1, 3.0, 0.4)[0] + 4
+    assert ob.area_px == pytest.approx(np.count_nonzero(fd.full("labels") == ob.label) * 4, rel=0.05)
+    # a prepared map has every col_step-th column only
+    with pytest.raises(ValueError, match="wide but the camera"):
+        detect(d if col_step > 1 else d[:, 1:], CAM, rows, p, prepared=True)
+
+
+def test_median_at_every_other_column_is_nanmedian():
+    from warner.obstacles import _median
+    rng = np.random.default_rng(3)
+    d = rng.uniform(0, 10, (12, 40)).astype(np.float32)
+    d[rng.random(d.shape) < 0.4] = np.nan
+    pad = np.pad(d, ((0, 0), (2, 2)), mode="edge")
+    with np.errstate(all="ignore"), pytest.warns(RuntimeWarning):
+        ref = np.nanmedian(np.stack([pad[:, i:i + 40] for i in range(5)]), axis=0)
+    assert np.allclose(_median(d, 5, 4), ref, equal_nan=True)
+    assert np.allclose(_median(d, 5, 4, 2), ref[:, ::2], equal_nan=True)
+
+
+def test_principal_point_off_the_centre():
+    """A rectified rig's principal point (EuRoC: 11 px right of the centre and 17 px below it): the
+    geometry is measured from it, and scaling the image moves it with the image."""
+    cam = dataclasses.replace(CAM, cx_px=308.5, cy_px=256.9)
+    assert (cam.cx, cam.cy) == (308.5, 256.9) and (CAM.cx, CAM.cy) == (319.5, 239.5)
+    assert cam.pitch_deg == pytest.approx(math.degrees(math.atan2(256.9 - 120, 500)))
+    u, v, d = cam.project(np.array([0.0, 0.4]), np.array([3.0, 5.0]), np.array([1.6, 0.2]))
+    # straight ahead of the rig's middle, at eye height: half a disparity right of the principal
+    # point in the left camera (it sits B / 2 left of the middle)
+    assert (u[0], v[0]) == (pytest.approx(308.5 + d[0] / 2), pytest.approx(120.0))   # on the horizon
+    x, fwd, h = cam.points(np.diag(d), v, u)
+    assert np.allclose(np.diag(x), [0.0, 0.4]) and np.allclose(np.diag(h), [1.6, 0.2])
+    assert float(cam.bearing_deg(*cam.points(np.array([[d[0]]]), [v[0]], [u[0]])[:2])[0, 0]) == pytest.approx(
+        0.0, abs=1e-9)
+    half = cam.scaled(320, 240)
+    assert (half.cx, half.cy) == (pytest.approx(154.0), pytest.approx(128.2))
+    assert half.describe()["cx_px"] == pytest.approx(154.0)
+    with pytest.raises(CameraError, match="principal point cx_px"):
+        dataclasses.replace(CAM, cx_px=700.0)
+
+
 def test_small_mirror_patch_is_not_a_drop_off():
     """Glare: a lamp's mirror image looks far below the floor but is small."""
     d, rows = floor_map()

@@ -138,6 +138,7 @@ def load_sequence(name: str, seed: int, fps: float, line_step: int, cache: str |
     bar.close()
     if not images:
         L = R = np.zeros((0,), np.uint8)
+    G = G.astype(np.float16).astype(np.float32)   # as the cache keeps it: the same results either way
     if path:
         np.savez(path + ".tmp.npz", left=L, right=R, gt=G.astype(np.float16), ids=ids, truth=json.dumps(tr))
         os.replace(path + ".tmp.npz", path)
@@ -194,10 +195,11 @@ def tag(seq: Sequence, k: int, fd) -> None:
     """Tag each detection of frame ``k`` with the hazard whose surfaces hold at least 30 % of its
     pixels (in the walking corridor where it reaches into it), or None."""
     ids = seq.ids[k]
+    labels, corridor = fd.full("labels"), fd.full("corridor")
     for det in fd.detections:
-        sel = fd.labels == det.label
-        if det.in_path and fd.corridor is not None and (sel & fd.corridor).any():
-            sel = sel & fd.corridor  # what the walker would run into
+        sel = labels == det.label
+        if det.in_path and corridor is not None and (sel & corridor).any():
+            sel = sel & corridor  # what the walker would run into
         got = ids[sel]
         best, share = None, 0.3
         for h in seq.scene.hazards:

@@ -34,8 +34,7 @@ a wall). When the ground is not measured, or refused, the estimate is the last g
 default glasses camera), ``source="prior"``. Once settled (after ``settle_frames`` measurements),
 a measured height more than ``max_height_step_m`` (0.1 m) from the estimate is refused outright:
 the wearer's eye height does not jump, so that plane is a stair's tread or the floor beyond a
-kerb (a drop-off), not the ground; but such a plane is parallel to the ground, so its pitch and roll
-are taken (``source="orientation"``, the height held). Measurements refused for ``relock_s`` in a row that agree
+kerb (a drop-off), not the ground. Measurements refused for ``relock_s`` in a row that agree
 with each other (and keep the height) restart the filter (the glasses were pushed up or down).
 """
 
@@ -52,7 +51,7 @@ from .camera import Camera
 __all__ = ["GroundParams", "GroundFit", "GroundEstimate", "GroundEstimator", "fit_ground", "plane_to_pose",
            "SOURCES"]
 
-SOURCES = ("measured", "orientation", "fallback", "prior")
+SOURCES = ("measured", "fallback", "prior")
 
 
 @dataclass(frozen=True)
@@ -96,8 +95,6 @@ class GroundParams:
     relock_height_m: float = 0.1      # ... onto a ground at most this much higher or lower
     max_height_step_m: float = 0.1    # a measured height this far from the estimate is refused: the
                                       # floor beyond a stair's edge or a tread is a drop-off, not the ground
-    orient_step_deg: float = 0.0      # a parallel plane's pitch and roll are taken within this of the
-                                      # estimate (0: never)
     settle_frames: int = 5            # ... once this many measurements have been taken (the first
                                       # one, with no history, may be 10-15 cm off with a level camera)
 
@@ -134,8 +131,8 @@ class GroundEstimate:
     height_m: float
     horizon_row: float
     confidence: float         # 0..1: the measurement's support (0 when not measured this frame)
-    source: str               # measured | orientation (pitch and roll measured, height held) | fallback | prior
-    reason: str = ""          # why the ground was not (fully) measured (orientation, fallback, prior)
+    source: str               # measured | fallback | prior
+    reason: str = ""          # why the ground was not measured (fallback, prior)
     inliers: int = 0
     age_s: float = 0.0        # since the last accepted measurement
     measured: GroundFit | None = None
@@ -154,9 +151,8 @@ class GroundEstimate:
             out["age_s"] = round(self.age_s, 3)
         m = self.measured
         if m is not None and m.ok and self.source != "measured":
-            out["plane" if self.source == "orientation" else "refused"] = {
-                "pitch_deg": round(m.pitch_deg, 3), "roll_deg": round(m.roll_deg, 3),
-                "height_m": round(m.height_m, 4)}
+            out["refused"] = {"pitch_deg": round(m.pitch_deg, 3), "roll_deg": round(m.roll_deg, 3),
+                              "height_m": round(m.height_m, 4)}
         return out
 
 
@@ -229,11 +225,8 @@ def _plane_ransac(A, d, tol, cam: Camera, p: GroundParams, rng, extra=None):
         return None
     coef = coef[ok]
     sub = slice(None) if n <= p.ransac_points else rng.choice(n, p.ransac_points, replace=False)
-    ds = d[sub].astype(np.float32)
-    res = np.abs(A[sub].astype(np.float32) @ coef.T.astype(np.float32) - ds[:, None])
-    # each inlier counts by its disparity squared (a height's information): of two parallel planes,
-    # the walker's floor (in front, near) wins over a lower one seen farther (beyond a drop-off)
-    score = (ds * ds) @ (res <= tol[sub, None].astype(np.float32))
+    res = np.abs(A[sub].astype(np.float32) @ coef.T.astype(np.float32) - d[sub, None].astype(np.float32))
+    score = (res <= tol[sub, None].astype(np.float32)).sum(axis=0)
     return coef[int(np.argmax(score))]
 
 
@@ -316,8 +309,8 @@ def _acquire(rr, dv, vv, uu, A, tol, rows, cam: Camera, p: GroundParams, rng, ne
     vdisp = np.bincount(cell, minlength=len(rows) * nb).reshape(len(rows), nb).astype(np.float64)
     peak = vdisp >= np.maximum(2.0, 0.3 * vdisp.max(axis=1, keepdims=True))
     ri, bi = np.nonzero(peak)
-    dc = (bi + 0.5) * p.bin_px
-    line = _line_ransac(rows[ri].astype(np.float64), dc, np.sqrt(vdisp[ri, bi]) * dc * dc, cam, p, rng)
+    line = _line_ransac(rows[ri].astype(np.float64), (bi + 0.5) * p.bin_px, np.sqrt(vdisp[ri, bi]), cam, p,
+                        rng)
     if line is None:
         return GroundFit(False, "no floor line in the v-disparity")
     s, h = line[0], line[1]
@@ -398,7 +391,6 @@ class GroundEstimator:
         self.frames = 0
         self.prior_given = bool(prior_given)
         self.n_good = 0             # measurements taken since the filter (re)started
-        self.last_orient_t: float | None = None   # last pitch and roll taken from a parallel plane
 
     def update(self, disparity, rows, t_s: float, map_col_step: int = 1) -> GroundEstimate:
         """One frame's map at time ``t_s`` (every ``map_col_step``-th image column): the estimate the
@@ -431,19 +423,6 @@ class GroundEstimator:
                 self.refused = []
                 self.n_good += 1
                 return self._estimate("measured", fit, "")
-            if (p.orient_step_deg > 0 and gate[0] and gate[1] and not gate[2] and self.n_good >= p.settle_frames
-                    and abs(innov[0]) <= p.orient_step_deg and abs(innov[1]) <= p.orient_step_deg):
-                # a plane parallel to the ground at another height (the floor beyond a drop-off, a
-                # stair's tread): not the ground, but it has the ground's orientation. The pitch and
-                # roll are taken from it (a bobbing head is followed while the floor in front is out
-                # of view), the height is held
-                K = self.P[:2] / (self.P[:2] + R[:2])
-                self.x[:2] = self.x[:2] + K * innov[:2]
-                self.P[:2] = (1 - K) * self.P[:2]
-                self.last_orient_t = t_s
-                return self._estimate("orientation", fit, (
-                    f"height held: the plane found is {innov[2]:+.2f} m from the ground's height (a "
-                    f"parallel surface, e.g. beyond a drop-off); its pitch and roll are taken"))
             # refused; a run of refusals that agree with each other restarts the filter
             self.refused.append((t_s, z, R))
             self.refused = [e for e in self.refused if e[0] > t_s - p.relock_s - 1e-9]
@@ -468,6 +447,6 @@ class GroundEstimator:
         p_full = self.p.full_support
         pitch, roll, height = (float(v) for v in self.x)
         age = 0.0 if self.last_good_t is None or source == "measured" else self.last_t - self.last_good_t
-        conf = float(min(1.0, fit.support / p_full)) if source in ("measured", "orientation") else 0.0
+        conf = float(min(1.0, fit.support / p_full)) if source == "measured" else 0.0
         return GroundEstimate(pitch, roll, height, _horizon(pitch, self.cam), conf, source, reason,
                               fit.inliers, float(age), fit)

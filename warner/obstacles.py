@@ -60,6 +60,8 @@ class DetectorParams:
     min_confidence: float = 0.5       # the two images must agree (NCC) at the map's disparity
     disparity_sigma_px: float = 0.5   # disparity noise behind the floor tolerance
     floor_k: float = 2.5              # floor tolerance: floor_k sigma of the height ...
+    drop_k: float = 2.0               # ... and below the floor, for drop-offs (a region must also be
+                                      # drop_min_width_m wide with its median drop_min_m down)
     floor_min_m: float = 0.15         # ... and at least this
     head_clearance_m: float = 0.25    # above camera height + this: overhead, ignored
     overhang_min_m: float = 0.70      # lowest point above a cane's reach: an overhang
@@ -111,11 +113,24 @@ class Detection:
 
 @dataclass
 class FrameDetections:
+    """One frame's detections and its per-pixel maps, on the map's grid: its rows ``rows`` and every
+    ``col_step``-th image column (:meth:`full` gives a map at the image's ``width``)."""
+
     detections: list
-    labels: np.ndarray               # int32 (rows, W): region number + 1 of each pixel, 0 none
+    labels: np.ndarray               # int32 (rows, columns): region number + 1 of each pixel, 0 none
     rows: np.ndarray                 # image rows of the map's rows
     classes: np.ndarray | None = None  # uint8: 0 unknown, 1 floor, 2 obstacle, 3 drop, 4 overhead/far
     corridor: np.ndarray | None = None  # bool: inside the walking corridor
+    col_step: int = 1
+    width: int | None = None
+
+    def full(self, name: str):
+        """``labels``, ``classes`` or ``corridor`` at every image column (each map column stands for
+        ``col_step`` of them); None stays None."""
+        a = getattr(self, name)
+        if a is None or self.col_step == 1:
+            return a
+        return np.repeat(a, self.col_step, axis=1)[:, :self.width]
 
 
 def side_of(bearing_deg: float, centre_deg: float = 5.0) -> str:
@@ -328,10 +343,7 @@ def _robust_detect(d, rows, cam: Camera, p: DetectorParams, left=None, right=Non
         raise ValueError(f"a prepared map of {df.shape[1]} columns does not hold every {cs}-th of "
                          f"{cam.width}")
     fdet = _robust_regions(df, rows, cols, cam, p, step, cs)
-    if cs > 1:
-        # the per-pixel outputs at the image's columns (each map column stands for cs of them)
-        up = (lambda a: np.repeat(a, cs, axis=1)[:, :cam.width])
-        fdet.labels, fdet.classes, fdet.corridor = up(fdet.labels), up(fdet.classes), up(fdet.corridor)
+    fdet.col_step, fdet.width = cs, cam.width
     return fdet
 
 
@@ -350,7 +362,8 @@ def _robust_regions(df, rows, cols, cam: Camera, p: DetectorParams, step: int, c
         # below the horizon (two rows down, in every column: the roll tilts it)
         below_floor_rows = (cam.floor_disparity(rows[:, None], cols[None, :])
                             > cam.floor_disparity(cam.horizon_row + 2))
-        drop = near & below_floor_rows & (h < -np.maximum(tol, p.drop_min_m))
+        tol_drop = np.maximum(p.floor_min_m, p.drop_k * sigma_h)
+        drop = near & below_floor_rows & (h < -np.maximum(tol_drop, p.drop_min_m))
     classes = np.zeros(d.shape, np.uint8)
     classes[valid] = 4
     classes[floor] = 1
@@ -493,7 +506,7 @@ def detect(disparity: np.ndarray, cam: Camera, rows=None, params: DetectorParams
     (default 0 .. H-1); ``left`` and ``right`` the images' same rows (optional: the texture test
     needs ``left``, the agreement test both). ``prepared``: the map is already :func:`trusted`
     (every ``col_step``-th column; the robust rule then skips its step 1). The labels, classes and
-    corridor of the result are at the image's full width. ``cam`` is the ground of this frame: its pitch, roll
+    corridor of the result are on the map's grid (``FrameDetections.full`` at the image's width). ``cam`` is the ground of this frame: its pitch, roll
     and height (from :mod:`warner.ground`, or fixed).
     """
     p = params or DetectorParams()
