@@ -247,10 +247,12 @@ def _median5(win: list) -> np.ndarray:
         return np.where(n > 0, (lo + hi) / np.float32(2), np.float32(np.nan)).astype(np.float32)
 
 
-def match_confidence(left: np.ndarray, right: np.ndarray, disparity: np.ndarray, window: int = 9):
+def match_confidence(left: np.ndarray, right: np.ndarray, disparity: np.ndarray, window: int = 9,
+                     col_step: int = 1):
     """Zero-mean normalised cross-correlation of the left image and the right image shifted by the
     disparity, over ``window`` columns: near 1 where the map really matches the two images, low
-    where the matcher guessed (flat or repetitive texture). NaN disparity gives 0."""
+    where the matcher guessed (flat or repetitive texture). NaN disparity gives 0. ``col_step``:
+    the result at every col_step-th column only (the windows still span their neighbours)."""
     L = np.asarray(left, np.float32)
     R = np.asarray(right, np.float32)
     d = np.asarray(disparity, np.float32)
@@ -260,12 +262,13 @@ def match_confidence(left: np.ndarray, right: np.ndarray, disparity: np.ndarray,
     my = np.repeat(np.arange(h, dtype=np.float32)[:, None], w, axis=1)
     Rw = cv2.remap(R, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     k = (window, 1)
-    ml, mr = cv2.blur(L, k), cv2.blur(Rw, k)
-    vl = cv2.blur(L * L, k) - ml * ml
-    vr = cv2.blur(Rw * Rw, k) - mr * mr
-    cov = cv2.blur(L * Rw, k) - ml * mr
+    c = slice(None, None, col_step)
+    ml, mr = cv2.blur(L, k)[:, c], cv2.blur(Rw, k)[:, c]
+    vl = cv2.blur(L * L, k)[:, c] - ml * ml
+    vr = cv2.blur(Rw * Rw, k)[:, c] - mr * mr
+    cov = cv2.blur(L * Rw, k)[:, c] - ml * mr
     ncc = cov / np.sqrt(np.maximum(vl, 1e-3) * np.maximum(vr, 1e-3))
-    return np.where(ok & (mx >= 0), ncc, 0.0)
+    return np.where(ok[:, c] & (mx[:, c] >= 0), ncc, 0.0)
 
 
 def _row_step(rows: np.ndarray) -> int:
@@ -279,13 +282,14 @@ def _box(sel: np.ndarray, rows: np.ndarray) -> tuple:
     return (int(cc.min()), int(rows[rr.min()]), int(cc.max()), int(rows[rr.max()]))
 
 
-def texture_mask(left: np.ndarray, min_std: float, step: int = 1) -> np.ndarray:
-    """Pixels whose neighbourhood (9 columns by about 9 image rows) has a grey-level std >= min_std."""
+def texture_mask(left: np.ndarray, min_std: float, step: int = 1, col_step: int = 1) -> np.ndarray:
+    """Pixels whose neighbourhood (9 columns by about 9 image rows) has a grey-level std >= min_std
+    (at every ``col_step``-th column)."""
     img = cv2.blur(np.asarray(left, np.float32), (5, 1))
     k = (9, max(1, 9 // step) | 1)
-    mean = cv2.blur(img, k)
-    var = cv2.blur(img * img, k) - mean * mean
-    return np.sqrt(np.maximum(var, 0)) >= min_std
+    mean = cv2.blur(img, k)[:, ::col_step]
+    var = cv2.blur(img * img, k)[:, ::col_step] - mean * mean
+    return var >= np.float32(min_std) ** 2
 
 
 def _cuts(d: np.ndarray, p: DetectorParams) -> np.ndarray:
@@ -319,11 +323,14 @@ def trusted(d, rows, p: DetectorParams, left=None, right=None) -> np.ndarray:
     step = _row_step(rows)
     cs = p.col_step
     valid = np.isfinite(d) & (d > 0.25)
+    # the median reads 5 neighbouring columns: the texture and agreement tests are needed at every
+    # column with a median, at the map's columns (every cs-th) only without one
+    tc = cs if not p.median_ksize else 1
     if left is not None and p.texture_min > 0:
-        valid &= texture_mask(left, p.texture_min, step)
+        valid[:, ::tc] &= texture_mask(left, p.texture_min, step, tc)
     if left is not None and right is not None and p.min_confidence > -1:
         with np.errstate(invalid="ignore"):
-            valid &= match_confidence(left, right, d) >= p.min_confidence
+            valid[:, ::tc] &= match_confidence(left, right, d, col_step=tc) >= p.min_confidence
     df = np.where(valid, d, np.float32(np.nan))
     if p.median_ksize:
         df = _median(df, p.median_ksize, step, cs)
