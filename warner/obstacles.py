@@ -513,8 +513,9 @@ def detect(disparity: np.ndarray, cam: Camera, rows=None, params: DetectorParams
     (default 0 .. H-1); ``left`` and ``right`` the images' same rows (optional: the texture test
     needs ``left``, the agreement test both). ``prepared``: the map is already :func:`trusted`
     (every ``col_step``-th column; the robust rule then skips its step 1). The labels, classes and
-    corridor of the result are on the map's grid (``FrameDetections.full`` at the image's width). ``cam`` is the ground of this frame: its pitch, roll
-    and height (from :mod:`warner.ground`, or fixed).
+    corridor of the result are on the map's grid (``FrameDetections.full`` at the image's width).
+    ``cam`` is the ground of this frame: its pitch, roll and height (from :mod:`warner.ground`, or
+    fixed).
     """
     p = params or DetectorParams()
     d = np.asarray(disparity, dtype=np.float32)
