@@ -11,7 +11,7 @@ from accuracy.anchors import run_anchor
 from accuracy.io import demo_pair
 from golden import preset
 from warner.camera import Camera, CameraError
-from warner.obstacles import Detection, DetectorParams, detect, paper_mask
+from warner.obstacles import Detection, DetectorParams, _median, detect, paper_mask
 from warner.tracking import Tracker, TrackState
 from warner.warning import TAPS, Policy, WarningPolicy, render_wav
 
@@ -186,7 +186,6 @@ def test_column_step_keeps_the_detections_and_full_width_outputs(col_step):
 
 
 def test_median_at_every_other_column_is_nanmedian():
-    from warner.obstacles import _median
     rng = np.random.default_rng(3)
     d = rng.uniform(0, 10, (12, 40)).astype(np.float32)
     d[rng.random(d.shape) < 0.4] = np.nan

@@ -1,6 +1,7 @@
 """``seeing-eye warn``: outputs on small rendered scenes, and refusals of bad input (exit 2, one line,
 no output left behind)."""
 
+import argparse
 import json
 import os
 import shutil
@@ -11,6 +12,8 @@ import numpy as np
 import pytest
 
 from cli import main
+from cli.common import rectifier_from
+from cli.warn import _camera
 from warner.camera import Camera
 from warner.scenes import make_scene, write_sequence
 
@@ -205,3 +208,31 @@ def test_configuration_reaches_the_warner_and_the_range_note(tmp_path, capsys):
     doc = json.loads((out / "warnings.json").read_text())
     assert doc["config"]["disp_max"] == 3 and "--set disp_max=3" in doc["config_source"]
     assert "lies at the top of the range (disp_max 3)" in stdout and doc["notes"]
+
+
+EUROC = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "..", "shared", "data",
+                     "euroc_micro")
+
+
+def test_rectified_principal_point_reaches_the_warners_camera(tmp_path, capsys):
+    """--calib: the rectified principal point (EuRoC: 11 px right of and 17 px below the centre) is
+    the warner's, moved by the columns the golden matcher crops (one source: the rectifier)."""
+    args = argparse.Namespace(focal_px=None, baseline_m=None, camera_height_m=None, horizon_row=None,
+                              principal=(364.44, 256.95))
+    cam = _camera(args, 740, 480, 6)
+    assert (cam.cx, cam.cy) == (pytest.approx(358.44), pytest.approx(256.95))
+    args.principal = None
+    assert _camera(args, 740, 480, 6).cx == pytest.approx(369.5)
+    if not os.path.isdir(EUROC):
+        pytest.fail(f"the EuRoC frames are missing: {EUROC}")
+    out = tmp_path / "w"
+    code, _, err = run(["warn", "--asl", EUROC, "--calib", os.path.join(EUROC, "mav0"), "--matcher", "bm",
+                        "--max-frames", "3", "--out", str(out)], capsys)
+    assert code == 0, err
+    doc = json.loads((out / "warnings.json").read_text())
+    px, py = rectifier_from([os.path.join(EUROC, "mav0")]).principal_point
+    assert (doc["camera"]["cx_px"], doc["camera"]["cy_px"]) == (pytest.approx(px, abs=1e-3),
+                                                                pytest.approx(py, abs=1e-3))
+    assert doc["input"]["calibration"]["principal_point_px"] == [pytest.approx(px, abs=1e-3),
+                                                                 pytest.approx(py, abs=1e-3)]
+    assert all("ground" in fr for fr in doc["frames"])
