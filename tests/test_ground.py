@@ -220,3 +220,15 @@ def test_doorway_is_passed_without_a_warning():
     seq, maps = sequence("doorway", "rolled", 25)
     res = score(seq, run_chain(seq, maps, DetectorParams()))
     assert res["hazards"] == [] and res["false_warnings"] == 0
+
+
+def test_a_map_of_every_second_column_gives_the_same_ground(rng):
+    """The warner's trusted map holds every 2nd column (warner.obstacles.trusted): the ground is fit
+    to the same pixels (every 16th column) as on the full map."""
+    d = floor_map(pose_camera(12.0, 2.0, 1.5))
+    d = d + rng.normal(0, 0.3, d.shape).astype(np.float32)
+    full = fit_ground(d, ROWS, CAM, seed=3)
+    half = fit_ground(d[:, ::2], ROWS, CAM, seed=3, map_col_step=2)
+    assert full.ok and half.ok
+    assert (half.pitch_deg, half.roll_deg, half.height_m) == (full.pitch_deg, full.roll_deg, full.height_m)
+    assert half.pitch_deg == pytest.approx(12.0, abs=0.3) and half.height_m == pytest.approx(1.5, abs=0.03)
