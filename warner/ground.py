@@ -231,20 +231,24 @@ def _plane_ransac(A, d, tol, cam: Camera, p: GroundParams, rng, extra=None):
 
 
 def fit_ground(disparity: np.ndarray, rows, cam: Camera, params: GroundParams | None = None,
-               seed: int = 0, predicted: tuple | None = None) -> GroundFit:
+               seed: int = 0, predicted: tuple | None = None, map_col_step: int = 1) -> GroundFit:
     """Measure the floor plane in one left-view disparity map (its rows ``rows``; NaN unknown).
 
     Only ``cam``'s focal length, baseline and image size are used; its pitch, roll and height are
     what is measured. ``seed`` seeds the RANSAC (a frame's result does not depend on the others).
     ``predicted`` (pitch deg, roll deg, height m, and their standard deviations) is where the
     ground is expected: the candidates are then the pixels near that plane (tracking), and the
-    v-disparity search runs only when too few are there (acquisition)."""
+    v-disparity search runs only when too few are there (acquisition). ``map_col_step``: the map
+    holds every map_col_step-th image column from column 0 (:func:`warner.obstacles.trusted`)."""
     p = params or GroundParams()
     rng = np.random.default_rng(seed)
     d_all = np.asarray(disparity, dtype=np.float32)
     rows = np.arange(d_all.shape[0]) if rows is None else np.asarray(rows, dtype=np.float64)
-    cols = np.arange(p.col_step // 2, d_all.shape[1], p.col_step)
-    d = d_all[:, cols]
+    mcs = max(1, int(map_col_step))
+    idx = np.arange(p.col_step // 2, d_all.shape[1] * mcs, p.col_step) // mcs
+    idx = idx[idx < d_all.shape[1]]
+    cols = idx * mcs                                  # their image columns
+    d = d_all[:, idx]
     ok = np.isfinite(d) & (d > p.min_disparity_px)
     rr, cc = np.nonzero(ok)
     n_cand = len(rr)
@@ -388,8 +392,9 @@ class GroundEstimator:
         self.prior_given = bool(prior_given)
         self.n_good = 0             # measurements taken since the filter (re)started
 
-    def update(self, disparity, rows, t_s: float) -> GroundEstimate:
-        """One frame's map at time ``t_s``: the estimate the detector is to use for it."""
+    def update(self, disparity, rows, t_s: float, map_col_step: int = 1) -> GroundEstimate:
+        """One frame's map at time ``t_s`` (every ``map_col_step``-th image column): the estimate the
+        detector is to use for it."""
         p = self.p
         dt = 1.0 / self.fps if self.last_t is None else max(t_s - self.last_t, 1e-3)
         self.last_t = t_s
@@ -399,7 +404,8 @@ class GroundEstimator:
         predicted = None
         if self.last_good_t is not None or self.prior_given:
             predicted = tuple(self.x) + tuple(np.sqrt(self.P))
-        fit = fit_ground(disparity, rows, self.cam, p, seed=self.frames, predicted=predicted)
+        fit = fit_ground(disparity, rows, self.cam, p, seed=self.frames, predicted=predicted,
+                         map_col_step=map_col_step)
         self.frames += 1
         reason = fit.why
         if fit.ok:
