@@ -90,8 +90,9 @@ warn-soak: $(STAMP)
 	$(BIN)/python scripts/warn_soak.py --seeds 2-9 --out build/warn-soak
 
 # The warner's own time per 640x480 frame (everything after the disparity map), one core.
+# The warner's own time per frame on one core (pinned to CPU 0 where taskset exists).
 bench-warner: $(STAMP)
-	$(BIN)/python scripts/bench_warner.py
+	$(shell command -v taskset >/dev/null 2>&1 && echo taskset -c 0) $(BIN)/python scripts/bench_warner.py
 
 verilog: $(STAMP)
 	$(BIN)/seeing-eye verilog $(CFG_ARGS) --out "$(or $(OUT),build/verilog)"
