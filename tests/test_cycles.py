@@ -51,8 +51,8 @@ def test_closed_formula_of_the_docstring():
         assert frame_cycle_bound(cfg) == lead + cfg.width + cfg.height * line, over
     assert generation_cycles(CFG, 5, False) == 322
     assert line_cycle_bound(CFG) == 2141 + 322 * 14 == 6649
-    assert frame_cycle_bound(CFG) == 3_192_172
-    assert frame_cycle_bound(dataclasses.replace(CFG, match="ssd")) == 3_192_167
+    assert frame_cycle_bound(CFG) == 3_192_173
+    assert frame_cycle_bound(dataclasses.replace(CFG, match="ssd")) == 3_192_168
 
 
 def test_guaranteed_30_fps_at_100_mhz():

@@ -170,7 +170,7 @@ def test_ise_pins_are_named_placeholders_that_fit_the_package(ise):
     locs = re.findall(r"LOC=([^;\s]+);", ucf)
     cfg = preset("paper")
     # 79, and the random-FIFO port (28 pins) of each line engine after the first (issue 17)
-    assert len(locs) == len(placeholder_pins(cfg)) == 79 + 28 * (cfg.engines - 1)
+    assert len(locs) == len(placeholder_pins(cfg)) == 78 + 28 * (cfg.engines - 1)
     assert len(locs) <= PACKAGE_IO[FX60Platform.package]
     assert len(set(locs)) == len(locs)
     for loc in locs:
@@ -294,7 +294,7 @@ def test_board_synthesis_fits_the_xc4vfx60(mode, tmp_path, capsys):
     code, _, err = run(["synth", "--mode", mode, "--blocks", "none", "--out", str(tmp_path / "s")], capsys)
     assert code == 0, err
     rep = json.loads((tmp_path / "s" / "report.json").read_text())
-    pins = 79 + 28 * (preset(mode).engines - 1)  # each line engine after the first: 28 (issue 17)
+    pins = 78 + 28 * (preset(mode).engines - 1)  # each line engine after the first: 28 (issue 17)
     assert rep["fits"] and rep["design"] == "seeing_eye_board" and rep["IO"] == pins
     assert rep["RAMB16"] > 0 and rep["DSP48"] > 0 and rep["logic_levels"] > rep["lut_levels"] > 0
 

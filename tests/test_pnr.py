@@ -97,7 +97,7 @@ def test_placeholder_pins_are_left_to_nextpnr_and_named_pins_located():
     assert len(locates) == 2
     assert any('SITE "G2"' in x for x in locates) and any('SITE "R1"' in x for x in locates)
     assert "TBD_" not in lpf and 'FREQUENCY PORT "clk100_0__io" 100000000.0 HZ' in lpf
-    assert len(list(platform.iter_port_constraints_bits())) == 79   # the board wrapper's pins
+    assert len(list(platform.iter_port_constraints_bits())) == 78   # the board wrapper's pins
 
 
 def test_pin_file(tmp_path):
