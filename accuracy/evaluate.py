@@ -84,13 +84,15 @@ ABLATIONS = [
     ("coarse sweep (step 2)", "half the sweep's evaluations", {"sweep_step": 2}),
     ("small steps only", "steps of +-1..3 only",
      {"steps": tuple([-3, -3, -2, -2, -2, -1, -1, -1] * 2 + [1, 1, 1, 2, 2, 2, 3, 3] * 2)}),
-    ("SSD (before issue 19)", "squared differences of the smoothed pixels instead of census "
+    ("census only", "the census Hamming distance without the truncated squared difference "
+     "(w2 = w3 = 4, the preset before census_ssd)", {"match": "census", "w2": 4, "w3": 4}),
+    ("SSD (before issue 19)", "squared differences of the smoothed pixels instead of census + SSD "
      "(w2 = w3 = 256, stop below 16 per pixel)",
      {"match": "ssd", "w2": 256, "w3": 256, "stop_cost_per_pixel": 16}),
-    ("SAD", "absolute differences instead of census (w2 = w3 = 16, stop below 4 per pixel)",
+    ("SAD", "absolute differences instead of census + SSD (w2 = w3 = 16, stop below 4 per pixel)",
      {"match": "sad", "w2": 16, "w3": 16, "stop_cost_per_pixel": 4}),
-    ("coupling 1/8", "each gene also costs min(1 x abs(d_i - seed_i), 8), seed_i the seed's gene one line up",
-     {"couple_weight": 1, "couple_cap": 8}),
+    ("coupling 64/512", "each gene also costs min(64 x abs(d_i - seed_i), 512), seed_i the seed's gene one "
+     "line up (the census-only cost's 1/8 in census_ssd units)", {"couple_weight": 64, "couple_cap": 512}),
     ("no stall stop", "all 100 generations unless the cost falls below the threshold",
      {"stall_generations": 0}),
     ("stall stop 2", "stop after 2 generations without change", {"stall_generations": 2}),
@@ -290,12 +292,13 @@ def ablations(left, right, truth, seg: Config, dp_costs, seed: int, rows, dp_row
               image_width: int) -> list[dict]:
     """The segment GA with one thing changed at a time (:data:`ABLATIONS`) on the lines ``rows``, each
     against the exact optimum of its own cost on the lines ``dp_rows``."""
-    dp_by_cost = {(seg.match, seg.w1, seg.w2, seg.w3): dp_costs}
+    dp_by_cost = {(seg.match, seg.w1, seg.w2, seg.w3, seg.census_weight, seg.ssd_clip): dp_costs}
     out = []
     for name, what, over in ABLATIONS:
         c = dataclasses.replace(seg, mode="custom", **over) if over else seg
-        key = (c.match, c.w1, c.w2, c.w3)  # the DP has no coupling: a coupled variant is held to its
-        if key not in dp_by_cost:           # matching cost's optimum
+        # the DP has no coupling: a coupled variant is held to its matching cost's optimum
+        key = (c.match, c.w1, c.w2, c.w3, c.census_weight, c.ssd_clip)
+        if key not in dp_by_cost:
             il, ir = matcher_lines(left, right, c)
             dp_by_cost[key] = dp_lines(il, ir, c, dp_rows)[1]
         r, _ = run_mode(left, right, truth, c, seed, rows, dp_by_cost[key], image_width)

@@ -12,6 +12,10 @@ of the pixel in the line memories (the same width), and the fitness module's mat
 Hamming distance of two codes, ``popcount(code_l(Y) ^ code_r(x))`` (:mod:`golden.fitness`).
 Any monotone change of brightness (exposure, gain, offset) leaves the codes unchanged.
 
+With ``match="census_ssd"`` the line memories hold both, one word of ``2 * pixel_bits`` a pixel:
+``pack(pixel, code) = code << pixel_bits | pixel`` (:func:`pack`, :func:`unpack`), and the matching term
+adds the clipped squared difference of the pixels to the weighted Hamming distance of the codes.
+
 It runs on the camera's pixel order after the smoother, like the RTL block ``rtl/census.py``. The
 matcher mirrors the lines afterwards (:mod:`golden.frame`); mirroring reverses the bit order of every
 code of both lines alike (the offsets are symmetric), which leaves every Hamming distance unchanged.
@@ -21,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["census_offsets", "census"]
+__all__ = ["census_offsets", "census", "pack", "unpack"]
 
 
 def census_offsets(pixel_bits: int = 8) -> tuple[int, ...]:
@@ -41,3 +45,14 @@ def census(lines: np.ndarray, pixel_bits: int = 8) -> np.ndarray:
     for k, j in enumerate(census_offsets(pixel_bits)):
         code |= (lines[..., np.clip(x + j, 0, w - 1)] > lines).astype(np.int32) << k
     return code.astype(np.uint16 if pixel_bits > 8 else np.uint8)
+
+
+def pack(pixels: np.ndarray, codes: np.ndarray, pixel_bits: int = 8) -> np.ndarray:
+    """Line-memory words of ``match="census_ssd"``: ``code << pixel_bits | pixel`` (int32)."""
+    return (np.asarray(codes, dtype=np.int32) << pixel_bits) | np.asarray(pixels, dtype=np.int32)
+
+
+def unpack(words: np.ndarray, pixel_bits: int = 8) -> tuple[np.ndarray, np.ndarray]:
+    """(pixels, codes) of line-memory words made by :func:`pack` (int32 each)."""
+    words = np.asarray(words, dtype=np.int32)
+    return words & ((1 << pixel_bits) - 1), words >> pixel_bits

@@ -36,9 +36,12 @@ SEGMENT_STEPS = (
 #: (about 47,300 cycles a line, 4.55 frames per second on one engine at 100 MHz); three engines on
 #: independent lines give the paper's upper figure of 11 fps and more. See ``docs/throughput.md``.
 PAPER_ENGINES = 3
-#: Matching terms: squared or absolute differences of the smoothed pixels, or the Hamming distance of
-#: their horizontal census codes (:mod:`golden.census`).
-MATCHES = ("ssd", "sad", "census")
+#: Matching terms: squared or absolute differences of the smoothed pixels, the Hamming distance of
+#: their horizontal census codes (:mod:`golden.census`), or both: ``census_ssd``, ``census_weight`` x
+#: the Hamming distance + the squared difference clipped at ``ssd_clip`` grey levels.
+MATCHES = ("ssd", "sad", "census", "census_ssd")
+#: The matching terms that need the census codes (the census blocks behind the smoothers).
+CENSUS_MATCHES = ("census", "census_ssd")
 
 
 #: Generation cap of the recommended (segment) mode: the largest cap whose frame bound
@@ -77,6 +80,9 @@ class Config:
         weights tried (64, 256, 1024); see ``docs/evaluation.md``. ``match="census"`` (the segment
         preset, :data:`SEGMENT_COST`) matches 8-bit horizontal census codes of the smoothed lines by
         their Hamming distance (:mod:`golden.census`), robust to the cameras' exposure and gain.
+        ``match="census_ssd"`` adds both: per pixel ``census_weight`` x the Hamming distance +
+        ``min(|I_l - I_r|, ssd_clip)**2`` (the squared difference truncated at ``ssd_clip**2``), the
+        line memories holding each smoothed pixel with its census code (``word_bits``).
 
     Coupling to the line before (segment GA, issue 19)
         ``couple_weight`` > 0 adds to each gene of a seeded line ``min(couple_weight x |d_i - p_i|,
@@ -122,7 +128,7 @@ class Config:
             line_bound  = 1 + (L + 1) * II + 2 * (D + 1) + width // lanes + 4 + generations * gen_max
             gen_max     = a + 1 + (population - 2) * max(II, a + 2) + II + D + 1 + T + 2
             frame_bound = lead + width + height * line_bound
-            lead        = 7, plus pixel_bits // 2 + 1 with match="census" (the census blocks)
+            lead        = 7, plus pixel_bits // 2 + 1 with match="census" or "census_ssd" (the census blocks)
 
         The recommended mode (640x480, 20 lanes, 64 levels, 10 citizens, 32 genes) has gen_max = 322
         and line_bound = 2,141 + 322 x generations; its cap of 14 generations gives 6,649 cycles a
@@ -165,6 +171,10 @@ class Config:
     engines: int = 1
     couple_weight: int = 0
     couple_cap: int = 0
+    # match="census_ssd" (issue 19, the segment preset's cost): weight of a differing census bit, clip
+    # of the absolute pixel difference before squaring (only census_ssd reads them)
+    census_weight: int = 64
+    ssd_clip: int = 32
 
     def __post_init__(self):
         def check(ok, msg):
@@ -181,8 +191,9 @@ class Config:
               f"algorithm must be 'paper' or 'segment', not {self.algorithm!r}")
         check(self.match in MATCHES,
               f"match must be {', '.join(map(repr, MATCHES[:-1]))} or {MATCHES[-1]!r}, not {self.match!r}")
-        check(self.match != "census" or self.pixel_bits % 2 == 0,
-              f"match 'census' needs an even pixel_bits (one code bit per neighbour), not {self.pixel_bits}")
+        check(self.match not in CENSUS_MATCHES or self.pixel_bits % 2 == 0,
+              f"match {self.match!r} needs an even pixel_bits (one code bit per neighbour), "
+              f"not {self.pixel_bits}")
         check(self.width % self.spacing == 0,
               f"width {self.width} must be a multiple of the control-point spacing {self.spacing}")
         check(self.n_genes >= 2, f"need at least 2 control points, width/spacing = {self.n_genes}")
@@ -200,9 +211,11 @@ class Config:
         check(0 <= self.p_crossover <= 100 and 0 <= self.p_mutation <= 100,
               "p_crossover and p_mutation are percentages 0..100")
         for name in ("w1", "w2", "w3", "stop_cost_per_pixel", "good_cost_per_pixel",
-                     "stall_generations", "couple_weight", "couple_cap"):
+                     "stall_generations", "couple_weight", "couple_cap", "census_weight", "ssd_clip"):
             v = getattr(self, name)
             check(isinstance(v, int) and v >= 0, f"{name} must be a non-negative integer, not {v!r}")
+        check(self.match != "census_ssd" or 1 <= self.ssd_clip <= self.max_pixel,
+              f"ssd_clip must be 1..{self.max_pixel} (the largest pixel difference), not {self.ssd_clip}")
         check(self.fifo_depth >= 8000, f"fifo_depth must hold at least 8000 bytes, not {self.fifo_depth}")
         check(0 < self.fifo_almost_empty < self.fifo_depth, "fifo_almost_empty must be 1..fifo_depth-1")
         check(len(self.steps) == 32 and all(isinstance(s, int) for s in self.steps),
@@ -233,6 +246,17 @@ class Config:
     def max_pixel(self) -> int:
         return (1 << self.pixel_bits) - 1
 
+    @property
+    def uses_census(self) -> bool:
+        """Whether the matching term needs the census codes (the census blocks behind the smoothers)."""
+        return self.match in CENSUS_MATCHES
+
+    @property
+    def word_bits(self) -> int:
+        """Bits of a line-memory word: the smoothed pixel, its census code, or with
+        ``match="census_ssd"`` both (the code above the pixel, :func:`golden.census.pack`)."""
+        return 2 * self.pixel_bits if self.match == "census_ssd" else self.pixel_bits
+
     # ---- thresholds -----------------------------------------------------------------------
     @property
     def stop_threshold(self) -> int:
@@ -249,7 +273,8 @@ class Config:
     def max_pixel_error(self) -> int:
         """Largest matching term of one pixel (census: every code bit differs)."""
         e = self.max_pixel
-        return self.w1 * {"ssd": e * e, "sad": e, "census": self.pixel_bits}[self.match]
+        return self.w1 * {"ssd": e * e, "sad": e, "census": self.pixel_bits,
+                          "census_ssd": self.census_weight * self.pixel_bits + self.ssd_clip ** 2}[self.match]
 
     @property
     def max_pixel_cost(self) -> int:
@@ -309,13 +334,14 @@ class Config:
         return d
 
 
-#: The recommended mode's cost (issue 19): the Hamming distance of 8-bit horizontal census codes of
-#: the smoothed lines (:mod:`golden.census`), ordering and uniqueness violations at 4 (half the
-#: largest Hamming distance of a pixel), and no early stop on the cost (a census cost this low is
-#: reached by no real line; the stall stop and the cap end a line). The exact optimum of this cost
-#: (DP) has a mean bad-2 of 22.8 % on the 9 development pairs against 29.0 % for the paper's squared
-#: differences (``docs/evaluation.md``, the cost study).
-SEGMENT_COST = dict(match="census", w2=4, w3=4, stop_cost_per_pixel=0)
+#: The recommended mode's cost (issue 19): per pixel ``census_weight`` (64) x the Hamming distance of
+#: 8-bit horizontal census codes of the smoothed lines (:mod:`golden.census`) + their squared
+#: difference truncated at 32**2 (``ssd_clip`` 32), ordering and uniqueness violations at 256 (a
+#: quarter of a truncated squared difference, the census-only cost's 4 in its units), and no early stop
+#: on the cost (the stall stop and the cap end a line). Its exact optimum (DP, every 4th line) has a
+#: mean bad-2 of 22.3 % on the 9 development pairs against 22.8 % for the census codes alone (w2 = w3 = 4)
+#: and 29.0 % for the paper's squared differences (``docs/evaluation.md``, the cost study).
+SEGMENT_COST = dict(match="census_ssd", w2=256, w3=256, stop_cost_per_pixel=0)
 
 #: Named modes, the paper's first and the recommended one second.
 MODES = {

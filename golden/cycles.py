@@ -32,7 +32,7 @@ last pixel is in (the smoothers' latency behind the camera) and the engine is id
 engine is slower than the cameras the lines follow each other with one idle cycle between them::
 
     frame = lead + width + sum over lines of line       (every line longer than the camera's)
-    lead  = FRAME_LEAD (+ pixel_bits // 2 + 1 with match="census": the census blocks' latency)
+    lead  = FRAME_LEAD (+ pixel_bits // 2 + 1 with match="census" or "census_ssd": the census blocks)
 
 and a line faster than the cameras waits for its pixels instead (the bound takes the larger).
 """
@@ -117,9 +117,10 @@ def line_cycle_bound(cfg: Config) -> int:
 
 def frame_lead(cfg: Config) -> int:
     """Cycles of the frame before the first line is matched, besides its ``width`` pixels:
-    :data:`FRAME_LEAD`, and with ``match="census"`` the census blocks' latency behind the smoothers
+    :data:`FRAME_LEAD`, and with the census codes (``match="census"`` or ``"census_ssd"``,
+    :attr:`golden.config.Config.uses_census`) the census blocks' latency behind the smoothers
     (``rtl/census.py``: the last code of a line leaves R + 1 cycles after its last pixel)."""
-    return FRAME_LEAD + (cfg.pixel_bits // 2 + 1 if cfg.match == "census" else 0)
+    return FRAME_LEAD + (cfg.pixel_bits // 2 + 1 if cfg.uses_census else 0)
 
 
 def camera_line(cfg: Config) -> int:

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from .config import Config
-from .fitness import popcount
+from .fitness import matching_term
 from .spline import round_table
 
 __all__ = ["pair_penalties", "cost_volume", "segment_tables", "solve", "solve_volume"]
@@ -43,10 +43,7 @@ def cost_volume(il: np.ndarray, ir: np.ndarray, cfg: Config) -> np.ndarray:
     lv = np.arange(cfg.disp_min, cfg.disp_max + 1)
     x = np.arange(cfg.width)
     left = il[np.clip(x[:, None] + lv[None, :], 0, cfg.width - 1)]  # (W, levels)
-    if cfg.match == "census":
-        return cfg.w1 * popcount(left ^ ir[:, None]).astype(np.int64)
-    diff = left - ir[:, None]
-    return cfg.w1 * (diff * diff if cfg.match == "ssd" else np.abs(diff))
+    return cfg.w1 * matching_term(left, np.broadcast_to(ir[:, None], left.shape), cfg).astype(np.int64)
 
 
 def segment_tables(il: np.ndarray, ir: np.ndarray, cfg: Config, vol: np.ndarray | None = None):

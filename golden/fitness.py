@@ -7,7 +7,10 @@ pixels x of segment i (see :mod:`golden.spline` for d(x) and Y(x) = x + d(x)):
 
 * ``E_i = sum (I_l(clamp(Y(x))) - I_r(x))**2`` (``match="sad"``: the absolute difference;
   ``match="census"``: the lines hold census codes, :mod:`golden.census`, and the term is the Hamming
-  distance ``popcount(I_l(clamp(Y(x))) ^ I_r(x))``);
+  distance ``popcount(I_l(clamp(Y(x))) ^ I_r(x))``; ``match="census_ssd"``: the lines hold words of a
+  pixel p and its code c, :func:`golden.census.pack`, and the term is
+  ``census_weight * popcount(c_l ^ c_r) + min(|p_l - p_r|, ssd_clip)**2``, the squared difference
+  truncated at ``ssd_clip**2``);
 * ``O_i = sum [Y(x + 1) < Y(x)]`` over the pixel pairs (x, x + 1) with x in the segment and
   x + 1 < W: the ordering constraint is violated where two neighbours swap order;
 * ``U_i = sum [Y(x + 1) == Y(x)]`` over the same pairs: two neighbours matched to one pixel.
@@ -42,16 +45,40 @@ from __future__ import annotations
 
 import numpy as np
 
+from .census import unpack
 from .config import Config
 from .spline import round_table
 
-__all__ = ["popcount", "coupling", "evaluate", "evaluate_parts", "total"]
+__all__ = ["popcount", "matching_term", "coupling", "evaluate", "evaluate_parts", "total"]
+
+
+def _popcount_loop(v: np.ndarray) -> np.ndarray:
+    v = np.asarray(v, dtype=np.int32)
+    return sum((v >> k) & 1 for k in range(16)).astype(np.int32)
+
+
+#: popcount of every 16-bit value (a table, for speed: the GA counts every pixel of every citizen)
+_POPCOUNT16 = _popcount_loop(np.arange(1 << 16))
 
 
 def popcount(v: np.ndarray) -> np.ndarray:
     """The number of set bits of each (non-negative, at most 16-bit) integer, as int32."""
-    v = np.asarray(v, dtype=np.int32)
-    return sum((v >> k) & 1 for k in range(16)).astype(np.int32)
+    return _POPCOUNT16[np.asarray(v, dtype=np.int32)]
+
+
+def matching_term(left: np.ndarray, right: np.ndarray, cfg: Config) -> np.ndarray:
+    """The matching term of pixels ``left`` (I_l at the clamped Y) and ``right`` (I_r) of the same
+    shape, before the weight w1 (int32): ``cfg.match``'s term of the line-memory words."""
+    left = np.asarray(left, dtype=np.int32)
+    right = np.asarray(right, dtype=np.int32)
+    if cfg.match == "census":  # the Hamming distance of the two codes
+        return popcount(left ^ right)
+    if cfg.match == "census_ssd":  # weighted Hamming distance + the clipped squared difference
+        (pl, cl), (pr, cr) = unpack(left, cfg.pixel_bits), unpack(right, cfg.pixel_bits)
+        clipped = np.minimum(np.abs(pl - pr), cfg.ssd_clip)
+        return cfg.census_weight * popcount(cl ^ cr) + clipped * clipped
+    diff = left - right
+    return diff * diff if cfg.match == "ssd" else np.abs(diff)
 
 
 def evaluate_parts(il: np.ndarray, ir: np.ndarray, genes: np.ndarray, cfg: Config):
@@ -61,8 +88,8 @@ def evaluate_parts(il: np.ndarray, ir: np.ndarray, genes: np.ndarray, cfg: Confi
     Pixels are handled as (segment, lane) pairs, shape ``(..., n, m)``, the way the hardware
     handles them: lane r of segment i has d = d_i + q_r(d_(i+1) - d_i) from the rounding table.
     """
-    il = np.asarray(il, dtype=np.int16)
-    ir = np.asarray(ir, dtype=np.int16)
+    il = np.asarray(il, dtype=np.int32)
+    ir = np.asarray(ir, dtype=np.int32)
     genes = np.asarray(genes, dtype=np.int16)
     b, p, n = genes.shape
     w, m = cfg.width, cfg.spacing
@@ -77,11 +104,7 @@ def evaluate_parts(il: np.ndarray, ir: np.ndarray, genes: np.ndarray, cfg: Confi
     y = (x + d).reshape(b, p * w)
     left = np.take_along_axis(il, np.clip(y, 0, w - 1), axis=1).reshape(b, p, n, m)
     right = ir.reshape(b, 1, n, m)
-    if cfg.match == "census":  # the Hamming distance of the two codes
-        e = popcount(left ^ right)
-    else:
-        diff = (left - right).astype(np.int32)
-        e = diff * diff if cfg.match == "ssd" else np.abs(diff)
+    e = matching_term(left, right, cfg)
     # Y(x+1) - Y(x) = 1 + d(x+1) - d(x): out of order below 0, a duplicate at 0
     step = np.zeros((b, p, w), dtype=np.int16)
     step[..., :-1] = np.diff(d.reshape(b, p, w), axis=-1)

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .census import census
+from .census import census, pack
 from .config import Config
 from .ga import LineResults, match_lines, max_bytes
 from .rng import Streams
@@ -62,11 +62,14 @@ class FrameResult:
 
 def matcher_lines(left: np.ndarray, right: np.ndarray, cfg: Config) -> tuple[np.ndarray, np.ndarray]:
     """(I_l, I_r) of every line: the smoothed, mirrored right and left camera images (with
-    ``match="census"`` the census codes of the smoothed lines, :mod:`golden.census`, mirrored)."""
+    ``match="census"`` the census codes of the smoothed lines, :mod:`golden.census`, mirrored; with
+    ``match="census_ssd"`` each smoothed pixel and its code in one word, :func:`golden.census.pack`)."""
     il = smooth(right, cfg.pixel_bits)
     ir = smooth(left, cfg.pixel_bits)
     if cfg.match == "census":
         il, ir = census(il, cfg.pixel_bits), census(ir, cfg.pixel_bits)
+    elif cfg.match == "census_ssd":
+        il, ir = (pack(v, census(v, cfg.pixel_bits), cfg.pixel_bits) for v in (il, ir))
     return np.ascontiguousarray(il[:, ::-1]), np.ascontiguousarray(ir[:, ::-1])
 
 

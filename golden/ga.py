@@ -170,8 +170,8 @@ class _Run:
     """Book-keeping shared by both algorithms for a batch of lines."""
 
     def __init__(self, il, ir, cfg: Config, streams: Streams, trace: bool):
-        self.il = np.asarray(il, dtype=np.int16)
-        self.ir = np.asarray(ir, dtype=np.int16)
+        self.il = np.asarray(il, dtype=np.int32)  # line-memory words (census_ssd: 16 bits)
+        self.ir = np.asarray(ir, dtype=np.int32)
         self.cfg = cfg
         b = len(self.il)
         self.streams = streams

@@ -1,4 +1,5 @@
-"""Inline horizontal census transform (``match="census"``); golden model :func:`golden.census.census`."""
+"""Inline horizontal census transform (``match="census"`` and ``"census_ssd"``); golden model
+:func:`golden.census.census` (and :func:`golden.census.pack`)."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ from golden.census import census_offsets
 from golden.config import Config
 
 from .common import strobe
-from .smoother import pixel_layout
+from .smoother import pixel_layout, word_layout
 
 __all__ = ["Census"]
 
@@ -20,12 +21,15 @@ class Census(wiring.Component):
     ``p(x + j_k) > p(x)`` for the offsets ``j`` = -R .. -1, 1 .. R (R = ``pixel_bits // 2``), the end
     pixels repeated past the line's ends; the code is as wide as a pixel.
 
-    Interface: ``i`` and ``o`` are valid-strobed flows of :func:`rtl.smoother.pixel_layout` without
-    back-pressure, like the smoother's (it sits behind it). A line is the pixels from one with
+    Interface: ``i`` and ``o`` are valid-strobed flows without back-pressure, like the smoother's
+    (it sits behind it): ``i`` of :func:`rtl.smoother.pixel_layout`, ``o`` of
+    :func:`rtl.smoother.word_layout`, the line memories' words of ``cfg.word_bits``. A word is the
+    code, except with ``match="census_ssd"``: the code above the pixel it was formed for,
+    ``Cat(pixel, code)`` (:func:`golden.census.pack`). A line is the pixels from one with
     ``first`` to the next with ``last``; lines of at least 2R + 1 pixels, with any number of idle
     cycles between pixels and none needed between lines.
 
-    Output order and marks: one code per input pixel, in line order (the code in ``pixel``),
+    Output order and marks: one word per input pixel, in line order (in ``pixel``),
     ``first`` and ``last`` marking the line's ends like the input's.
 
     Latency: the code of pixel x leaves in the cycle after input x + R entered (the comparisons of
@@ -44,8 +48,7 @@ class Census(wiring.Component):
         if not isinstance(cfg, Config):
             raise TypeError(f"cfg must be a golden.config.Config, not {cfg!r}")
         self._cfg = cfg
-        layout = pixel_layout(cfg)
-        super().__init__({"i": In(strobe(layout)), "o": Out(strobe(layout))})
+        super().__init__({"i": In(strobe(pixel_layout(cfg))), "o": Out(strobe(word_layout(cfg)))})
 
     @property
     def radius(self) -> int:
@@ -64,8 +67,10 @@ class Census(wiring.Component):
         span = 2 * r + 1
 
         def code(window):
-            """The code of the window's centre (window[r] is pixel x, window[r + j] pixel x + j)."""
-            return Cat(*[window[r + j] > window[r] for j in offsets])
+            """The word of the window's centre (window[r] is pixel x, window[r + j] pixel x + j): its
+            code, with census_ssd above the pixel itself."""
+            bits = Cat(*[window[r + j] > window[r] for j in offsets])
+            return Cat(window[r], bits) if cfg.match == "census_ssd" else bits
 
         p, first, last = self.i.payload.pixel, self.i.payload.first, self.i.payload.last
         # win holds the line's last 2R pixels received (copies of pixel 0 before it); seen counts
@@ -89,7 +94,7 @@ class Census(wiring.Component):
             with m.If(last):
                 m.d.sync += [tail[j].eq(live[j]) for j in range(span)] + [owed.eq(r)]
 
-        out = Signal(pw)
+        out = Signal(cfg.word_bits)
         valid, out_first, out_last = Signal(), Signal(), Signal()
         with m.If(owed != 0):
             m.d.sync += [out.eq(code(tail_win)), valid.eq(1), out_first.eq(0), out_last.eq(owed == 1),

@@ -31,12 +31,12 @@ def lane_read(cfg: Config, lanes: int) -> wiring.Signature:
     """``lanes`` independent read ports into a line of pixels, seen from the reader.
 
     ``addr[k]`` (a pixel position 0 .. W-1) in one cycle gives ``data[k]`` in the next (a block
-    RAM's synchronous read). The "Left" line memory (the paper's I_l) serves the fitness module
-    through it.
+    RAM's synchronous read; a pixel is a line-memory word of ``cfg.word_bits``). The "Left" line
+    memory (the paper's I_l) serves the fitness module through it.
     """
     return wiring.Signature({
         "addr": Out(data.ArrayLayout(unsigned(cfg.x_bits), lanes)),
-        "data": In(data.ArrayLayout(unsigned(cfg.pixel_bits), lanes)),
+        "data": In(data.ArrayLayout(unsigned(cfg.word_bits), lanes)),
     })
 
 
@@ -49,5 +49,5 @@ def word_read(cfg: Config, lanes: int) -> wiring.Signature:
     """
     return wiring.Signature({
         "addr": Out(unsigned(max(1, (cfg.width // lanes - 1).bit_length()))),
-        "data": In(data.ArrayLayout(unsigned(cfg.pixel_bits), lanes)),
+        "data": In(data.ArrayLayout(unsigned(cfg.word_bits), lanes)),
     })

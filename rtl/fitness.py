@@ -61,8 +61,9 @@ def _stages(cfg: Config, lanes: int) -> dict:
         "table": 1,      # D = d_(i+1) - d_i addresses the lane table ROM (timing, issue 15)
         "address": 1,    # Y = x + d(x), clamped to the line, into the Left address registers
         "memory": 1,     # the line memories' synchronous read
-        "difference": 1,  # I_l(Y) - I_r(x) (SAD: its absolute value; census: the Hamming distance)
-        "square": 1 if cfg.match == "ssd" else 0,
+        "difference": 1,  # I_l(Y) - I_r(x) (SAD: its absolute value; census: the Hamming distance;
+                          # census_ssd: the clipped absolute difference and the Hamming distance)
+        "square": 1 if cfg.match in ("ssd", "census_ssd") else 0,  # census_ssd: + weight x Hamming
         "tree": -(-levels // TREE_LEVELS_PER_STAGE),
         "scale": 0 if folded else 1,  # w1 x E + penalty when w1 is not a power of two
         "accumulate": 1,  # segment and citizen sums, the threshold decision
@@ -381,10 +382,24 @@ class Fitness(wiring.Component):
             pen = with_couple
         advance()
 
-        # ---- stage 3: the difference (SAD: its absolute value; census: the codes' Hamming distance)
+        # ---- stage 3: the difference (SAD: its absolute value; census: the codes' Hamming distance;
+        # census_ssd: min(|pixel difference|, ssd_clip) and the codes' Hamming distance)
         terms = []  # (signal, largest value)
+        hamming = []  # census_ssd: the lanes' Hamming distances, weighted in the square stage
         for k in range(lanes):
             left, right = self.left.data[k], self.right.data[k]
+            if cfg.match == "census_ssd":  # a word is Cat(pixel, code), golden.census.pack
+                pl, pr = left[:pb], right[:pb]
+                xor = left[pb:] ^ right[pb:]
+                absdiff = Signal(pb, name=f"absdiff{k}")
+                m.d.comb += absdiff.eq(Mux(pl >= pr, pl - pr, pr - pl))
+                e = Signal(range(cfg.ssd_clip + 1), name=f"clipped{k}", reset_less=True)
+                h = Signal(range(pb + 1), name=f"hamming{k}", reset_less=True)
+                m.d.sync += [e.eq(Mux(absdiff > cfg.ssd_clip, cfg.ssd_clip, absdiff)),
+                             h.eq(sum(xor[b] for b in range(pb)))]
+                terms.append((e, cfg.ssd_clip))
+                hamming.append(h)
+                continue
             if cfg.match == "ssd":
                 e = Signal(signed(pb + 1), name=f"diff{k}", reset_less=True)
                 m.d.sync += e.eq(left - right)
@@ -407,6 +422,15 @@ class Fitness(wiring.Component):
                 sq = Signal(2 * pb, name=f"sq{k}", reset_less=True)
                 m.d.sync += sq.eq(e * e)
                 squared.append((sq, e_max * e_max))
+            terms = squared
+            advance()
+        elif cfg.match == "census_ssd":  # clipped square + census_weight x Hamming (a DSP48 and its adder)
+            squared = []
+            pixel_max = cfg.ssd_clip ** 2 + cfg.census_weight * pb
+            for k, ((e, _), h) in enumerate(zip(terms, hamming)):
+                sq = Signal(range(pixel_max + 1), name=f"sq{k}", reset_less=True)
+                m.d.sync += sq.eq(e * e + h * cfg.census_weight)
+                squared.append((sq, pixel_max))
             terms = squared
             advance()
 

@@ -28,7 +28,7 @@ from .operators import CreateGene
 from .paper_ga import PaperGA
 from .rng import RandomSource
 from .segment_ga import SegmentGA
-from .smoother import pixel_layout
+from .smoother import word_layout
 
 __all__ = ["times_const", "disparity_layout", "OutStep", "LineEngine"]
 
@@ -77,7 +77,7 @@ class LineEngine(wiring.Component):
 
     Protocol
         1. Load the line: the left camera's smoothed pixels into ``left_pixels`` and the right
-           camera's into ``right_pixels`` (pixel_layout flows; the line memories write pixel k at
+           camera's into ``right_pixels`` (word_layout flows; the line memories write pixel k at
            address W-1-k, so the engine matches the mirrored pair, see golden/frame.py). They map to
            the paper's I_r and I_l respectively.
         2. Pulse ``start`` (with ``seeded`` high if the segment GA may seed from the line before:
@@ -143,7 +143,7 @@ class LineEngine(wiring.Component):
         self._tag_bits = tag_bits
         self._camera_order = camera_order
         self._out_hold = out_hold
-        px = pixel_layout(cfg)
+        px = word_layout(cfg)  # the line memories' words
         # issue 17 (several engines in the Top): with ``out_hold`` the engine waits in OUT's first
         # step while ``out_hold`` is high (``out_request`` says it waits), so that engines take
         # turns on the shared output; without it the ports do not exist and the Verilog is as before

@@ -16,7 +16,7 @@ from amaranth.lib.wiring import In, Out
 from golden.config import Config
 
 from .common import lane_read, strobe, word_read
-from .smoother import pixel_layout
+from .smoother import word_layout
 
 __all__ = ["LeftLineMemory", "RightLineMemory"]
 
@@ -77,10 +77,11 @@ def _mirrored_writes(m, cfg: Config, i, written, lanes: int):
 class LeftLineMemory(wiring.Component):
     """The "Left" line memory (the paper's I_l): ``lanes`` random-access read ports into one line.
 
-    Built from ``ceil(lanes / 2)`` copies of a W x ``pixel_bits`` dual-port block RAM; every pixel is
+    Built from ``ceil(lanes / 2)`` copies of a W x ``word_bits`` dual-port block RAM; every pixel is
     written into every copy. Port A of copy j serves read lane 2j and the writes, port B lane 2j + 1.
 
-    Write side ``i``: the smoother's output (:func:`rtl.smoother.pixel_layout`, valid-strobed, no
+    Write side ``i``: the smoother's output, or the census block's (:func:`rtl.smoother.word_layout`:
+    ``cfg.word_bits`` a pixel, :attr:`golden.config.Config.word_bits`; valid-strobed, no
     back-pressure). Pixel k of a line, counted from the one marked ``first``, goes to address
     ``W - 1 - k``; ``written`` is high for one cycle right after the ``last`` pixel was written,
     and a read issued in that cycle or later sees the whole line. Any number of idle cycles
@@ -103,7 +104,7 @@ class LeftLineMemory(wiring.Component):
     Parameters
     ----------
     cfg : Config
-        Line width and pixel width.
+        Line width and word width (``cfg.word_bits``).
     lanes : int, keyword-only
         Read ports (default ``cfg.lanes``); ``ceil(lanes / 2)`` block RAMs.
     """
@@ -112,7 +113,7 @@ class LeftLineMemory(wiring.Component):
         self._lanes = lanes = _check(cfg, lanes)
         self._cfg = cfg
         super().__init__({
-            "i": In(strobe(pixel_layout(cfg))),
+            "i": In(strobe(word_layout(cfg))),
             "written": Out(1),
             "r": In(lane_read(cfg, lanes)),
         })
@@ -130,7 +131,7 @@ class LeftLineMemory(wiring.Component):
         cfg = self._cfg
         we, waddr, _ = _mirrored_writes(m, cfg, self.i, self.written, 1)
         for j in range(self.copies):
-            mem = memory.Memory(shape=unsigned(cfg.pixel_bits), depth=cfg.width, init=[], attrs=_BLOCK_RAM)
+            mem = memory.Memory(shape=unsigned(cfg.word_bits), depth=cfg.width, init=[], attrs=_BLOCK_RAM)
             m.submodules[f"copy{j}"] = mem
             # port A: one address for the write and lane 2j, so the pair maps to one block RAM port
             port_a = Signal(range(cfg.width), name=f"copy{j}_port_a")
@@ -148,7 +149,7 @@ class LeftLineMemory(wiring.Component):
 class RightLineMemory(wiring.Component):
     """The "Right" line memory (the paper's I_r): one read port returning ``lanes`` consecutive pixels.
 
-    A (W / lanes) x (lanes x ``pixel_bits``) block RAM whose write port has one enable per pixel, so a
+    A (W / lanes) x (lanes x ``word_bits``) block RAM whose write port has one enable per pixel, so a
     single pixel is written into its place in a word.
 
     Write side ``i`` and ``written``: exactly as :class:`LeftLineMemory` (pixel k at address
@@ -165,7 +166,7 @@ class RightLineMemory(wiring.Component):
     Parameters
     ----------
     cfg : Config
-        Line width and pixel width.
+        Line width and word width (``cfg.word_bits``).
     lanes : int, keyword-only
         Pixels per word (default ``cfg.lanes``); must divide the line width.
     """
@@ -176,7 +177,7 @@ class RightLineMemory(wiring.Component):
             raise ValueError(f"lanes {lanes} must divide the line width {cfg.width}")
         self._cfg = cfg
         super().__init__({
-            "i": In(strobe(pixel_layout(cfg))),
+            "i": In(strobe(word_layout(cfg))),
             "written": Out(1),
             "r": In(word_read(cfg, lanes)),
         })
@@ -187,7 +188,7 @@ class RightLineMemory(wiring.Component):
 
     def elaborate(self, platform):
         m = Module()
-        cfg, lanes, pw = self._cfg, self._lanes, self._cfg.pixel_bits
+        cfg, lanes, pw = self._cfg, self._lanes, self._cfg.word_bits
         we, word, lane = _mirrored_writes(m, cfg, self.i, self.written, lanes)
         m.submodules.words = mem = memory.Memory(shape=unsigned(lanes * pw), depth=cfg.width // lanes,
                                                  init=[], attrs=_BLOCK_RAM)

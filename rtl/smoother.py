@@ -11,12 +11,18 @@ from golden.smoother import TAPS, div5_table
 
 from .common import strobe
 
-__all__ = ["pixel_layout", "Smoother"]
+__all__ = ["pixel_layout", "word_layout", "Smoother"]
 
 
 def pixel_layout(cfg: Config) -> data.StructLayout:
     """A camera pixel with its line marks: ``first`` on pixel 0 of a line, ``last`` on pixel W-1."""
     return data.StructLayout({"pixel": unsigned(cfg.pixel_bits), "first": 1, "last": 1})
+
+
+def word_layout(cfg: Config) -> data.StructLayout:
+    """A line-memory word with the line marks of :func:`pixel_layout`: ``pixel`` is ``cfg.word_bits``
+    wide (the smoothed pixel, its census code, or with ``match="census_ssd"`` both)."""
+    return data.StructLayout({"pixel": unsigned(cfg.word_bits), "first": 1, "last": 1})
 
 
 class Smoother(wiring.Component):

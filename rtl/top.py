@@ -79,7 +79,9 @@ class Top(wiring.Component):
     matched line goes to; ``busy``: any engine is matching.
 
     With ``match="census"`` a census block (:class:`rtl.census.Census`) behind each smoother turns
-    the smoothed pixels into census codes, which the line memories hold instead.
+    the smoothed pixels into census codes, which the line memories hold instead; with
+    ``match="census_ssd"`` the line memories hold each smoothed pixel with its code, in words of
+    ``cfg.word_bits`` (16 bits for 8-bit pixels).
 
     Latency: a selected line reaches the line memories 3 cycles behind the camera (the smoothers'
     latency; with the census blocks R + 1 = 5 more) and is started (``line_start``) once its last
@@ -213,13 +215,13 @@ class Top(wiring.Component):
 
     # ---- issue 17: several line engines on independent lines (paper mode) ------------------------
     def _front_end(self, m):
-        """The cameras into the smoothers and, with ``match="census"``, the census blocks behind
-        them; returns the (left, right) blocks whose ``o`` streams feed the line memories."""
+        """The cameras into the smoothers and, with the census codes (``cfg.uses_census``), the census
+        blocks behind them; returns the (left, right) blocks whose ``o`` streams feed the line memories."""
         cfg = self._cfg
         m.submodules.smooth_left = smooth_l = Smoother(cfg)
         m.submodules.smooth_right = smooth_r = Smoother(cfg)
         sl, sr = smooth_l, smooth_r  # what the line memories take: smoothed pixels, or their census
-        if cfg.match == "census":
+        if cfg.uses_census:  # match "census" or "census_ssd"
             m.submodules.census_left = sl = Census(cfg)
             m.submodules.census_right = sr = Census(cfg)
             wiring.connect(m, smooth_l.o, sl.i)

@@ -151,7 +151,8 @@ def study_pair(args) -> dict:
     h, w = left.shape
     cfg = pair_config("segment", truth, w)
     lp, rp, tp = pad_pair(left, right, truth, cfg.width)
-    il, ir = matcher_lines(lp, rp, cfg)
+    # the smoothed pixels, whatever the segment preset matches (its census codes are formed here)
+    il, ir = matcher_lines(lp, rp, dataclasses.replace(cfg, match="ssd"))
     m, n = cfg.spacing, cfg.n_genes
     levels = cfg.disp_levels
     lv = np.arange(cfg.disp_min, cfg.disp_max + 1)

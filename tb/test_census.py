@@ -1,4 +1,5 @@
-"""Census (rtl/census.py) against golden.census.census, on Verilator and Icarus.
+"""Census (rtl/census.py) against golden.census.census, on Verilator and Icarus (with
+``match="census_ssd"``: each code above its pixel, golden.census.pack).
 
 The testbench is the smoother's (:class:`test_smoother.SmootherTB`: pixel source with idle cycles,
 line monitor, in-order scoreboard) with the census as the model; lines of 2R + 1 pixels or more.
@@ -14,8 +15,10 @@ from test_smoother import SmootherTB, sample_lines
 
 from common import SIMULATORS, pack, random_pause, run_block
 from golden.census import census
+from golden.census import pack as pack_words
 from golden.config import Config
 from rtl.census import Census
+from rtl.smoother import word_layout
 
 try:
     import cocotb
@@ -29,8 +32,15 @@ class CensusTB(SmootherTB):
 
     what = "census line"
 
+    def output_layout(self):
+        return word_layout(self.cfg)
+
     def model(self, line) -> tuple:
-        return tuple(int(v) for v in census(np.asarray(line)[None], self.cfg.pixel_bits)[0])
+        pixels = np.asarray(line)[None]
+        codes = census(pixels, self.cfg.pixel_bits)
+        if self.cfg.match == "census_ssd":
+            codes = pack_words(pixels, codes, self.cfg.pixel_bits)
+        return tuple(int(v) for v in codes[0])
 
 
 def _lines(tb):
@@ -87,6 +97,7 @@ if cocotb:
 
 # ---- pytest side ----------------------------------------------------------------------------
 @pytest.mark.parametrize("sim", SIMULATORS)
-def test_census(sim, request):
-    cfg = dataclasses.replace(Config(), width=80)
+@pytest.mark.parametrize("match", ["census", "census_ssd"])
+def test_census(sim, match, request):
+    cfg = dataclasses.replace(Config(), width=80, match=match)
     run_block(sim, request, Census(cfg), "census", "test_census", cfg)

@@ -32,12 +32,19 @@ from rtl.fitness import Fitness, min_depth, segment_layout, tagged_citizen_layou
 
 
 def load_layout(cfg: Config, lanes: int) -> data.StructLayout:
-    """One load beat: word ``addr`` (pixels addr*lanes ..) of both lines."""
+    """One load beat: word ``addr`` (pixels addr*lanes ..) of both lines (line-memory words of
+    ``cfg.word_bits``: with ``match="census_ssd"`` a pixel and its census code)."""
     return data.StructLayout({
         "addr": unsigned(max(1, (cfg.width // lanes - 1).bit_length())),
-        "left": data.ArrayLayout(unsigned(cfg.pixel_bits), lanes),
-        "right": data.ArrayLayout(unsigned(cfg.pixel_bits), lanes),
+        "left": data.ArrayLayout(unsigned(cfg.word_bits), lanes),
+        "right": data.ArrayLayout(unsigned(cfg.word_bits), lanes),
     })
+
+
+def word_max(cfg: Config) -> int:
+    """The largest line-memory word (every bit set: with census_ssd the largest pixel and the code
+    that differs from zero in every bit)."""
+    return (1 << cfg.word_bits) - 1
 
 
 class FitnessHarness(wiring.Component):
@@ -66,7 +73,7 @@ class FitnessHarness(wiring.Component):
         if cfg.couple_weight:
             m.d.comb += [fit.prior.eq(self.prior), fit.couple.eq(self.couple)]
 
-        m.submodules.left = left = memory.Memory(shape=unsigned(cfg.pixel_bits), depth=cfg.width, init=[])
+        m.submodules.left = left = memory.Memory(shape=unsigned(cfg.word_bits), depth=cfg.width, init=[])
         for k in range(lanes):
             wp = left.write_port()
             m.d.comb += [wp.addr.eq(self.load.payload.addr * lanes + k),
@@ -75,7 +82,7 @@ class FitnessHarness(wiring.Component):
             rp = left.read_port()
             m.d.comb += [rp.addr.eq(fit.left.addr[k]), fit.left.data[k].eq(rp.data)]
 
-        m.submodules.right = right = memory.Memory(shape=data.ArrayLayout(unsigned(cfg.pixel_bits), lanes),
+        m.submodules.right = right = memory.Memory(shape=data.ArrayLayout(unsigned(cfg.word_bits), lanes),
                                                    depth=cfg.width // lanes, init=[])
         wp = right.write_port()
         m.d.comb += [wp.addr.eq(self.load.payload.addr), wp.data.eq(self.load.payload.right),
@@ -171,8 +178,8 @@ class FitnessTB(BlockTB):
         self.il, self.ir = il, ir
 
     async def load_random(self):
-        """Load a random pair of lines (full pixel range)."""
-        top = self.cfg.max_pixel
+        """Load a random pair of lines (full word range)."""
+        top = word_max(self.cfg)
         await self.load(self.rng.integers(0, top + 1, self.cfg.width),
                         self.rng.integers(0, top + 1, self.cfg.width))
 
@@ -410,7 +417,7 @@ if cocotb:
         tb = FitnessTB(dut)
         await tb.start()
         cfg = tb.cfg
-        top = cfg.max_pixel
+        top = word_max(cfg)
         fields = _directed_genes(cfg)
         lines = [(np.full(cfg.width, top), np.zeros(cfg.width, int)),
                  (tb.rng.integers(0, top + 1, cfg.width), tb.rng.integers(0, top + 1, cfg.width)),
@@ -428,7 +435,7 @@ if cocotb:
         genes = _worst_genes(cfg)
         if genes is None:
             genes = np.where(np.arange(cfg.n_genes) % 2 == 0, cfg.disp_max, cfg.disp_min)
-        il, ir = np.full(cfg.width, cfg.max_pixel), np.zeros(cfg.width, int)
+        il, ir = np.full(cfg.width, word_max(cfg)), np.zeros(cfg.width, int)
         await tb.load(il, ir)
         mid = (cfg.disp_min + cfg.disp_max) // 2  # the farthest prior: the largest coupling
         tb.set_coupling(np.where(genes > mid, cfg.disp_min, cfg.disp_max), couple=True)
@@ -494,6 +501,12 @@ CASES = {
     # at 20, over -4..27, two blocks a segment
     "census-couple": (dict(algorithm="segment", match="census", w2=4, w3=5, couple_weight=3, couple_cap=20,
                            disp_min=-4, disp_max=27, spacing=10, width=200, lanes=5), 5, None, {}),
+    # census Hamming distance at a weight that is no power of two plus the squared difference clipped
+    # at 20, each word a pixel and its code (the segment preset's cost at other weights), with the
+    # coupling, over -4..27, two blocks a segment
+    "census_ssd-couple": (dict(algorithm="segment", match="census_ssd", census_weight=48, ssd_clip=20, w2=256,
+                               w3=200, couple_weight=3, couple_cap=20, disp_min=-4, disp_max=27, spacing=10,
+                               width=200, lanes=5), 5, None, {}),
 }
 
 
@@ -506,9 +519,9 @@ def _case(name):
 
 
 #: Icarus builds in a second and runs every case; a Verilator build takes about 30 s, so the default
-#: suite builds it for the paper configuration and the census one with coupling (the segment preset's
-#: cost), the rest in ``make test-all``.
-VERILATOR_DEFAULT = ("paper", "census-couple")
+#: suite builds it for the paper configuration and the census + clipped SSD one with coupling (the
+#: segment preset's cost), the rest in ``make test-all``.
+VERILATOR_DEFAULT = ("paper", "census_ssd-couple")
 
 
 def _sim_cases():

@@ -39,7 +39,7 @@ except ImportError:  # pragma: no cover
 def harness(cfg: Config, banks: int = 1):
     from rtl.common import citizen_layout, strobe
     from rtl.line_engine import LineEngine, disparity_layout
-    from rtl.smoother import pixel_layout
+    from rtl.smoother import word_layout
     from sim.host_model import HostRandom
 
     beats = cfg.width // cfg.lanes
@@ -49,8 +49,8 @@ def harness(cfg: Config, banks: int = 1):
             super().__init__({
                 "start": In(1), "seeded": In(1), "seed": In(32), "line": In(16), "gap": In(8),
                 "rnd_enable": In(1),
-                "left_pixels": In(strobe(pixel_layout(cfg))),
-                "right_pixels": In(strobe(pixel_layout(cfg))),
+                "left_pixels": In(strobe(word_layout(cfg))),
+                "right_pixels": In(strobe(word_layout(cfg))),
                 "busy": Out(1), "done": Out(1), "generations": Out(range(cfg.generations + 1)),
                 "best_cost": Out(cfg.cost_bits), "best": Out(citizen_layout(cfg)), "cycles": Out(32),
                 "draws": Out(32), "written": Out(32),
@@ -106,6 +106,7 @@ def demo_lines(cfg):
     """Smoothed camera lines of the motorcycle pair (left, right) and the matcher's (I_l, I_r)."""
     from accuracy.io import demo_pair
     from golden.census import census
+    from golden.census import pack as pack_words
     from golden.frame import matcher_lines
     from golden.smoother import smooth
 
@@ -114,6 +115,8 @@ def demo_lines(cfg):
     sl, sr = smooth(left, cfg.pixel_bits), smooth(right, cfg.pixel_bits)
     if cfg.match == "census":  # the engine's line memories take the codes (the top's census blocks)
         sl, sr = census(sl, cfg.pixel_bits), census(sr, cfg.pixel_bits)
+    elif cfg.match == "census_ssd":  # each pixel with its code (golden.census.pack)
+        sl, sr = (pack_words(v, census(v, cfg.pixel_bits), cfg.pixel_bits) for v in (sl, sr))
     return sl, sr, il, ir
 
 
@@ -146,9 +149,9 @@ def expected_trace(res, k, il, ir, cfg, prior=None) -> tuple[list, list]:
 
 # ---- cocotb side ------------------------------------------------------------------------------
 async def load_line(dut, cfg, left_line, right_line):
-    from rtl.smoother import pixel_layout
+    from rtl.smoother import word_layout
 
-    lay = pixel_layout(cfg)
+    lay = word_layout(cfg)
     w = cfg.width
     for x in range(w):
         await FallingEdge(dut.clk)

@@ -4,7 +4,7 @@ Two checkers:
 
 * the line check: after a line's ``written`` pulse the testbench reads the whole memory and
   compares it with the golden model's line, :func:`golden.frame.matcher_lines` (the smoothed camera
-  line, mirrored);
+  line, mirrored; with ``match="census_ssd"`` each word the smoothed pixel and its census code);
 * the read scoreboard: every cycle's reads (random addresses, also while a line is being written)
   against a reference memory that applies the block's contract: pixel k of a line at ``W - 1 - k``,
   1-cycle read-first reads, in a write cycle Left's even lanes return the pixel at the write
@@ -29,10 +29,12 @@ from common import (
     run_block,
     unpack,
 )
+from golden.census import census
+from golden.census import pack as pack_words
 from golden.config import Config
 from golden.frame import matcher_lines
 from golden.smoother import smooth
-from rtl.smoother import pixel_layout
+from rtl.smoother import word_layout
 
 try:
     import cocotb
@@ -124,8 +126,8 @@ class LineMemoryTB(BlockTB):
         self.kind = os.environ["LINE_MEMORY"]
         self.lanes = int(os.environ["LINE_MEMORY_LANES"])
         dut._log.info(f"{self.kind} line memory, {self.lanes} lanes")
-        self.layout = pixel_layout(cfg)
-        self.xb, self.pb = cfg.x_bits, cfg.pixel_bits
+        self.layout = word_layout(cfg)
+        self.xb, self.pb = cfg.x_bits, cfg.word_bits
         self.n_addr = self.lanes if self.kind == "left" else 1
         self.words = cfg.width // self.lanes
         self.idle_inputs()
@@ -244,8 +246,23 @@ def line_events(line, idle=None):
     return ev
 
 
+def front_end(cam_line, cfg: Config) -> np.ndarray:
+    """The words the Top writes for a camera line: the smoothed pixels, with the census codes
+    (``match="census"``) or each pixel with its code (``"census_ssd"``) instead."""
+    pixels = smooth(np.asarray(cam_line)[None], cfg.pixel_bits)
+    if cfg.match == "census":
+        pixels = census(pixels, cfg.pixel_bits)
+    elif cfg.match == "census_ssd":
+        pixels = pack_words(pixels, census(pixels, cfg.pixel_bits), cfg.pixel_bits)
+    return pixels[0]
+
+
+def word_max(cfg: Config) -> int:
+    return (1 << cfg.word_bits) - 1
+
+
 def golden_row(cam_line, cfg: Config, kind: str) -> np.ndarray:
-    """What the memory must hold after ``smooth(cam_line)`` was written: the matcher's line."""
+    """What the memory must hold after ``front_end(cam_line)`` was written: the matcher's line."""
     cam = np.asarray(cam_line)[None]
     il, ir = matcher_lines(cam, cam, cfg)  # I_l from the right camera, I_r from the left one
     return (il if kind == "left" else ir)[0].astype(np.int64)
@@ -261,7 +278,7 @@ async def _lines(dut, corrupt_model=False, corrupt_line=False):
     b = LineMemoryTB(dut, corrupt_model=corrupt_model)
     await b.start()
     for n, cam in enumerate(camera_lines(b.rng, b.cfg)):
-        pixels = smooth(cam[None], b.cfg.pixel_bits)[0]
+        pixels = front_end(cam, b.cfg)
         events = line_events(pixels, random_pause(b.rng, (0.0, 0.3)[n % 2]))
         if n % 3 != 2:  # every third line follows the previous one back to back
             events = [None] * 2 + events
@@ -293,7 +310,7 @@ if cocotb:
         cfg, w = b.cfg, b.cfg.width
         cam = b.rng.integers(0, cfg.max_pixel + 1, w)
         exp = golden_row(cam, cfg, b.kind)
-        await b.run(line_events(smooth(cam[None], cfg.pixel_bits)[0]))
+        await b.run(line_events(front_end(cam, cfg)))
         ends = [0, b.words - 1] if b.kind == "right" else [0, w - 1] * (b.lanes // 2) + [0] * (b.lanes % 2)
         await b.cycle(None, ends[:b.n_addr])
         await ReadOnly()
@@ -319,13 +336,13 @@ if cocotb:
         await b.run([(77, 0, 0), (78, 0, 1)] + [None] * 3)
         msg = mismatch("pixels without a first", await b.read_line(), before)
         assert msg is None, msg
-        long = b.rng.integers(0, cfg.max_pixel + 1, w + 5)
+        long = b.rng.integers(0, word_max(cfg) + 1, w + 5)
         await b.run(line_events(long))
         got = await b.read_line()
         exp = np.asarray(long[:w])[::-1].copy()
         msg = mismatch("overlong line", got, exp)
         assert msg is None, msg
-        short = b.rng.integers(0, cfg.max_pixel + 1, 100)
+        short = b.rng.integers(0, word_max(cfg) + 1, 100)
         await b.run(line_events(short))
         exp[w - 100:] = short[::-1]
         msg = mismatch("short line over the previous one", await b.read_line(), exp)
@@ -340,7 +357,7 @@ if cocotb:
         before = await b.start()
         cfg, w = b.cfg, b.cfg.width
         cam = [b.rng.integers(0, cfg.max_pixel + 1, w) for _ in range(2)]
-        pixels = smooth(cam[0][None], cfg.pixel_bits)[0]
+        pixels = front_end(cam[0], cfg)
         ev = line_events(pixels)
         await b.run(ev[:300])
         await b.reset()
@@ -349,7 +366,7 @@ if cocotb:
         exp[w - 300:] = pixels[:300][::-1]
         msg = mismatch("after a reset mid-line", await b.read_line(), exp)
         assert msg is None, msg
-        await b.run(line_events(smooth(cam[1][None], cfg.pixel_bits)[0], random_pause(b.rng, 0.2)))
+        await b.run(line_events(front_end(cam[1], cfg), random_pause(b.rng, 0.2)))
         msg = mismatch("line after reset", await b.read_line(), golden_row(cam[1], cfg, b.kind))
         assert msg is None, msg
         b.finish()
@@ -368,10 +385,11 @@ if cocotb:
 # ---- pytest side ----------------------------------------------------------------------------
 @pytest.mark.parametrize("sim", SIMULATORS)
 @pytest.mark.parametrize("kind", ["left", "right"])
-def test_line_memory(kind, sim, request):
+@pytest.mark.parametrize("match", ["ssd", "census_ssd"])  # 8-bit words, and 16: a pixel and its code
+def test_line_memory(kind, sim, match, request):
     from rtl.line_memory import LeftLineMemory, RightLineMemory
 
-    cfg = Config()
+    cfg = Config(match=match)
     cls = LeftLineMemory if kind == "left" else RightLineMemory
     run_block(sim, request, cls(cfg), f"{kind}_line_memory", "test_line_memory", cfg,
               LINE_MEMORY=kind, LINE_MEMORY_LANES=str(cfg.lanes))

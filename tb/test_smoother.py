@@ -79,11 +79,15 @@ class SmootherTB(BlockTB):
     def model(self, line) -> tuple:
         return tuple(int(v) for v in smooth(np.asarray(line)[None], self.cfg.pixel_bits)[0])
 
+    def output_layout(self):
+        """The layout of the block's output flow (the smoother's: the input's)."""
+        return pixel_layout(self.cfg)
+
     def __init__(self, dut):
         super().__init__(dut)
         self.layout = pixel_layout(self.cfg)
         self.dut.i__valid.value = 0
-        self.monitor = _LineMonitor(dut, self.layout)
+        self.monitor = _LineMonitor(dut, self.output_layout())
         self.expected = []
         self.board = checked_scoreboard(dut, self.what)
         self.board.add_interface(self.monitor, self.expected)

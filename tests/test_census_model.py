@@ -8,12 +8,13 @@ import numpy as np
 import pytest
 
 from golden import preset
-from golden.census import census, census_offsets
+from golden.census import census, census_offsets, pack, unpack
 from golden.config import ConfigError
-from golden.dp import solve
-from golden.fitness import coupling, evaluate, popcount
+from golden.dp import cost_volume, solve
+from golden.fitness import coupling, evaluate, matching_term, popcount
 from golden.frame import matcher_lines
 from golden.ga import local_costs, match_lines
+from golden.smoother import smooth
 
 
 def test_census_known_answer():
@@ -53,6 +54,59 @@ def test_census_cost_and_its_dp_optimum(demo):
     genes, cost = solve(il[y], ir[y], cfg)
     assert int(evaluate(il[y:y + 1], ir[y:y + 1], genes[None, None], cfg).sum()) == cost
     assert cfg.max_pixel_error == 8 and cfg.stop_threshold == 0
+
+
+def test_popcount_table():
+    v = np.array([0, 1, 0xFF, 0x100, 0xFFFF, 0x5555, 0x8001])
+    assert popcount(v).tolist() == [0, 1, 8, 1, 16, 8, 2]
+
+
+def test_census_ssd_known_answer():
+    """census_ssd: census_weight x Hamming distance + min(|pixel difference|, ssd_clip)**2, on words that
+    hold the pixel below its code."""
+    cfg = preset("segment", match="census_ssd", census_weight=64, ssd_clip=32)
+    assert cfg.word_bits == 16 and cfg.max_pixel_error == 64 * 8 + 32 * 32
+    left = pack(np.array([100, 100, 0, 255]), np.array([0b1011, 0, 0xFF, 0]))
+    right = pack(np.array([90, 140, 255, 0]), np.array([0b0001, 0, 0, 0xFF]))
+    assert left.tolist() == [0b1011 << 8 | 100, 100, 0xFF00, 255]
+    assert [v.tolist() for v in unpack(left)] == [[100, 100, 0, 255], [0b1011, 0, 0xFF, 0]]
+    # 2 bits x 64 + 10**2; 0 + min(40, 32)**2; 8 x 64 + 32**2 (both ways)
+    assert matching_term(left, right, cfg).tolist() == [228, 1024, 1536, 1536]
+    other = dataclasses.replace(cfg, census_weight=3, ssd_clip=5, mode="custom")
+    assert matching_term(left, right, other).tolist() == [6 + 25, 25, 24 + 25, 24 + 25]
+
+
+def test_census_ssd_lines_and_cost_volume(demo):
+    """The matcher's lines pack the smoothed pixels with their codes; the DP's cost volume and the GA's
+    segment costs agree with the term written out pixel by pixel."""
+    cfg = preset("segment", match="census_ssd", census_weight=48, ssd_clip=20, w2=256, w3=256)
+    il, ir = matcher_lines(demo[0], demo[1], cfg)
+    sl, sr = smooth(demo[1]), smooth(demo[0])
+    assert np.array_equal(il, pack(sl, census(sl))[:, ::-1])
+    assert np.array_equal(ir, pack(sr, census(sr))[:, ::-1])
+    y = 200
+    vol = cost_volume(il[y], ir[y], cfg)
+    (pl, cl), (pr, cr) = unpack(il[y]), unpack(ir[y])
+    for x in (0, 17, 333, cfg.width - 1):
+        for v in (cfg.disp_min, 9, cfg.disp_max):
+            xl = min(max(x + v, 0), cfg.width - 1)
+            ham = bin(int(cl[xl]) ^ int(cr[x])).count("1")
+            want = 48 * ham + min(abs(int(pl[xl]) - int(pr[x])), 20) ** 2
+            assert vol[x, v - cfg.disp_min] == want
+    genes, cost = solve(il[y], ir[y], cfg)
+    assert int(evaluate(il[y:y + 1], ir[y:y + 1], genes[None, None], cfg).sum()) == cost
+
+
+def test_census_ssd_checks():
+    with pytest.raises(ConfigError, match="ssd_clip must be 1..255"):
+        preset("segment", match="census_ssd", ssd_clip=0)
+    with pytest.raises(ConfigError, match="ssd_clip must be 1..255"):
+        preset("segment", match="census_ssd", ssd_clip=256)
+    with pytest.raises(ConfigError, match="census_weight must be a non-negative integer"):
+        preset("segment", match="census_ssd", census_weight=-1)
+    with pytest.raises(ConfigError, match="needs an even pixel_bits"):
+        preset("segment", match="census_ssd", pixel_bits=7)
+    assert preset("paper").word_bits == 8 and not preset("paper").uses_census
 
 
 def test_coupling_term_and_exact_recombination(demo):

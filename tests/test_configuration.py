@@ -49,7 +49,7 @@ def test_toml_round_trip(tmp_path):
     (["lanes=40"], "lanes 40 must divide the spacing 20"),
     (["steps=1,2"], "steps must be 32 integers"),
     (["mode=segment"], "choose the mode with --mode"),
-    (["match=ncc"], "match must be 'ssd', 'sad' or 'census', not 'ncc'"),
+    (["match=ncc"], "match must be 'ssd', 'sad', 'census' or 'census_ssd', not 'ncc'"),
 ])
 def test_errors_name_the_key(sets, message):
     with pytest.raises(ConfigError, match=message):

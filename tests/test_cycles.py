@@ -47,7 +47,7 @@ def test_closed_formula_of_the_docstring():
         fixed = 1 + (sweep_levels(cfg) + 1) * ii + 2 * (d + 1) + cfg.width // cfg.lanes + 4
         line = fixed + cfg.generations * gen_max
         assert line_cycle_bound(cfg) == line, over
-        lead = 7 + (cfg.pixel_bits // 2 + 1 if cfg.match == "census" else 0)  # the census blocks
+        lead = 7 + (cfg.pixel_bits // 2 + 1 if cfg.match in ("census", "census_ssd") else 0)  # census blocks
         assert frame_cycle_bound(cfg) == lead + cfg.width + cfg.height * line, over
     assert generation_cycles(CFG, 5, False) == 322
     assert line_cycle_bound(CFG) == 2141 + 322 * 14 == 6649
