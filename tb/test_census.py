@@ -96,8 +96,16 @@ if cocotb:
 
 
 # ---- pytest side ----------------------------------------------------------------------------
-@pytest.mark.parametrize("sim", SIMULATORS)
-@pytest.mark.parametrize("match", ["census", "census_ssd"])
+def _cases():
+    """census_ssd (the segment preset's words) on both simulators; census codes alone on Icarus, and
+    on Verilator in the slow suite (``make test`` keeps one Verilator build of this block)."""
+    for sim in SIMULATORS:
+        for match in ("census_ssd", "census"):
+            slow = sim == "verilator" and match == "census"
+            yield pytest.param(sim, match, id=f"{match}-{sim}", marks=[pytest.mark.slow] if slow else [])
+
+
+@pytest.mark.parametrize("sim, match", list(_cases()))
 def test_census(sim, match, request):
     cfg = dataclasses.replace(Config(), width=80, match=match)
     run_block(sim, request, Census(cfg), "census", "test_census", cfg)

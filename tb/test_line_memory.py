@@ -383,9 +383,18 @@ if cocotb:
 
 
 # ---- pytest side ----------------------------------------------------------------------------
-@pytest.mark.parametrize("sim", SIMULATORS)
-@pytest.mark.parametrize("kind", ["left", "right"])
-@pytest.mark.parametrize("match", ["ssd", "census_ssd"])  # 8-bit words, and 16: a pixel and its code
+def _cases():
+    """8-bit words on both simulators; 16-bit words (census_ssd: a pixel and its code) on Icarus, and
+    on Verilator in the slow suite (the segment engine's Verilator case writes them in make test)."""
+    for match in ("ssd", "census_ssd"):
+        for kind in ("left", "right"):
+            for sim in SIMULATORS:
+                slow = sim == "verilator" and match == "census_ssd"
+                ident = f"{kind}-{sim}" if match == "ssd" else f"{kind}-{sim}-{match}"
+                yield pytest.param(kind, sim, match, id=ident, marks=[pytest.mark.slow] if slow else [])
+
+
+@pytest.mark.parametrize("kind, sim, match", list(_cases()))
 def test_line_memory(kind, sim, match, request):
     from rtl.line_memory import LeftLineMemory, RightLineMemory
 

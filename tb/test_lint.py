@@ -11,6 +11,7 @@ import pytest
 from golden.config import Config, preset
 from golden.haptic import HapticConfig
 from rtl.board import Board
+from rtl.census import Census
 from rtl.control import Control
 from rtl.fitness import Fitness
 from rtl.gene_bank import GeneBank
@@ -34,6 +35,8 @@ BLOCKS = [
     ("right_line_memory_1_lane", partial(RightLineMemory, lanes=1)),
     ("gene_bank", GeneBank),
     ("fitness", Fitness),
+    ("fitness_segment", lambda cfg: Fitness(preset("segment"))),  # census_ssd: 16-bit words
+    ("census_segment", lambda cfg: Census(preset("segment"))),
     ("create_gene", CreateGene),
     ("crossover", Crossover),
     ("mutation", Mutation),
