@@ -47,13 +47,17 @@ def test_mirroring_keeps_hamming_distances():
     assert np.array_equal(direct, mirrored)
 
 
-def test_census_cost_and_its_dp_optimum(demo):
-    cfg = preset("segment")
+@pytest.mark.parametrize("over", [dict(match="census", w2=4, w3=4), dict()], ids=["census", "preset"])
+def test_census_cost_and_its_dp_optimum(demo, over):
+    """The census cost alone and the segment preset's census_ssd: the GA's cost of the DP's genes is
+    the DP's optimum."""
+    cfg = preset("segment", **over)
     il, ir = matcher_lines(demo[0], demo[1], cfg)
     y = 240
     genes, cost = solve(il[y], ir[y], cfg)
     assert int(evaluate(il[y:y + 1], ir[y:y + 1], genes[None, None], cfg).sum()) == cost
-    assert cfg.max_pixel_error == 8 and cfg.stop_threshold == 0
+    assert cfg.max_pixel_error == (8 if over else 64 * 8 + 32 * 32) and cfg.stop_threshold == 0
+    assert cfg.match == ("census" if over else "census_ssd")
 
 
 def test_popcount_table():
