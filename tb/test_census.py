@@ -97,11 +97,11 @@ if cocotb:
 
 # ---- pytest side ----------------------------------------------------------------------------
 def _cases():
-    """census_ssd (the segment preset's words) on both simulators; census codes alone on Icarus, and
-    on Verilator in the slow suite (``make test`` keeps one Verilator build of this block)."""
+    """census_ssd (the segment preset's words) on both simulators; the census codes alone (the same
+    comparators, without the pixel) in the slow suite, so ``make test`` runs this block twice."""
     for sim in SIMULATORS:
         for match in ("census_ssd", "census"):
-            slow = sim == "verilator" and match == "census"
+            slow = match == "census"
             yield pytest.param(sim, match, id=f"{match}-{sim}", marks=[pytest.mark.slow] if slow else [])
 
 

@@ -524,10 +524,15 @@ def _case(name):
 VERILATOR_DEFAULT = ("paper", "census_ssd-couple")
 
 
+#: Cases only in the slow suite on Icarus too: the census-only cost (the preset's before census_ssd,
+#: whose case covers the Hamming distance and the coupling in make test).
+ICARUS_SLOW = ("census-couple",)
+
+
 def _sim_cases():
     for sim in SIMULATORS:
         for case in CASES:
-            slow = sim == "verilator" and case not in VERILATOR_DEFAULT
+            slow = (sim == "verilator" and case not in VERILATOR_DEFAULT) or case in ICARUS_SLOW
             yield pytest.param(sim, case, id=f"{sim}-{case}", marks=[pytest.mark.slow] if slow else [])
 
 

@@ -384,12 +384,12 @@ if cocotb:
 
 # ---- pytest side ----------------------------------------------------------------------------
 def _cases():
-    """8-bit words on both simulators; 16-bit words (census_ssd: a pixel and its code) on Icarus, and
-    on Verilator in the slow suite (the segment engine's Verilator case writes them in make test)."""
+    """8-bit words on both simulators; 16-bit words (census_ssd: a pixel and its code) in the slow suite
+    (in ``make test`` the segment engine's Verilator case writes and reads them)."""
     for match in ("ssd", "census_ssd"):
         for kind in ("left", "right"):
             for sim in SIMULATORS:
-                slow = sim == "verilator" and match == "census_ssd"
+                slow = match == "census_ssd"
                 ident = f"{kind}-{sim}" if match == "ssd" else f"{kind}-{sim}-{match}"
                 yield pytest.param(kind, sim, match, id=ident, marks=[pytest.mark.slow] if slow else [])
 
