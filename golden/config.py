@@ -174,7 +174,7 @@ class Config:
     # match="census_ssd" (issue 19, the segment preset's cost): weight of a differing census bit, clip
     # of the absolute pixel difference before squaring (only census_ssd reads them)
     census_weight: int = 64
-    ssd_clip: int = 32
+    ssd_clip: int = 22
 
     def __post_init__(self):
         def check(ok, msg):
@@ -336,11 +336,12 @@ class Config:
 
 #: The recommended mode's cost (issue 19): per pixel ``census_weight`` (64) x the Hamming distance of
 #: 8-bit horizontal census codes of the smoothed lines (:mod:`golden.census`) + their squared
-#: difference truncated at 32**2 (``ssd_clip`` 32), ordering and uniqueness violations at 256 (a
-#: quarter of a truncated squared difference, the census-only cost's 4 in its units), and no early stop
-#: on the cost (the stall stop and the cap end a line). Its exact optimum (DP, every 4th line) has a
-#: mean bad-2 of 22.3 % on the 9 development pairs against 22.8 % for the census codes alone (w2 = w3 = 4)
-#: and 29.0 % for the paper's squared differences (``docs/evaluation.md``, the cost study).
+#: difference truncated at 22**2 = 484 (``ssd_clip`` 22), ordering and uniqueness violations at 256
+#: (the census-only cost's 4 in its units), and no early stop on the cost (the stall stop and the cap
+#: end a line). The truncation was chosen by the exact optimum (DP) on all 9 development pairs, every
+#: 8th line: 484 has a mean bad-2 of 21.83 % against 22.48 % at 1024 and 23.05 % at 2025, and is the
+#: lowest of the three on every pair (``docs/evaluation.md``, the cost study; the census codes alone
+#: have 22.8 % and the paper's squared differences 29.0 % on every 4th line).
 SEGMENT_COST = dict(match="census_ssd", w2=256, w3=256, stop_cost_per_pixel=0)
 
 #: Named modes, the paper's first and the recommended one second.

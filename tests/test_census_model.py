@@ -56,7 +56,7 @@ def test_census_cost_and_its_dp_optimum(demo, over):
     y = 240
     genes, cost = solve(il[y], ir[y], cfg)
     assert int(evaluate(il[y:y + 1], ir[y:y + 1], genes[None, None], cfg).sum()) == cost
-    assert cfg.max_pixel_error == (8 if over else 64 * 8 + 32 * 32) and cfg.stop_threshold == 0
+    assert cfg.max_pixel_error == (8 if over else 64 * 8 + 22 * 22) and cfg.stop_threshold == 0
     assert cfg.match == ("census" if over else "census_ssd")
 
 
