@@ -78,8 +78,9 @@ class LineSerialiser(wiring.Component):
     Input: ``i`` (:mod:`amaranth.lib.stream`) takes the Top's ``disp`` beats (``lanes`` pixels each,
     camera order); ``done`` pulses when a line's last beat is taken, when ``cycles``, ``generations``
     and ``best_cost`` describe that line and ``i.payload.line`` is its number. ``i.ready`` is high
-    while the FIFOs below have room for the beat (and, on a line's last beat, for its statistics), so no beat and no line end is ever lost: a consumer that falls
-    behind by more than the buffer holds the Top (its engines wait in OUT, then its cameras).
+    while the FIFOs below have room for the beat (and, on a line's last beat, for its statistics),
+    so no beat and no line end is ever lost: a consumer that falls behind by more than the buffer
+    holds the Top (its engines wait in OUT, then its cameras).
 
     Output: ``o`` (:mod:`amaranth.lib.stream`, :func:`packet_layout`) sends per line, in order: the
     line number (``first``); the disparity of camera pixels 0 .. width-1, signed, sign-extended to 16

@@ -215,7 +215,7 @@ def test_cosim_icarus_160(tmp_path, capsys):
     """The top level on Icarus at 160x120 (the demo pair resized; 8 control points): two lines, the
     second seeded from the first, equal to the golden model bit for bit and to the cycle model."""
     rep = sim_cli(["--simulator", "icarus", "--mode", "segment", "--set", "width=160", "--set", "height=120",
-                   "--resize", "160x120", "--lines", "40:42"], tmp_path / "small", capsys)
+                   "--resize", "160x120", "--lines", "0:2"], tmp_path / "small", capsys)
     assert (rep["simulator"], rep["width"], rep["lines_checked"]) == ("icarus", 160, 2)
     assert rep["cycle_model_mismatches"] == 0, rep["cycle_model_first"]
 
