@@ -59,6 +59,7 @@ def _stages(cfg: Config, lanes: int) -> dict:
     return {
         "issue": 1,      # gene pair (the input on acceptance, else the shift register) into registers
         "table": 1,      # D = d_(i+1) - d_i addresses the lane table ROM (timing, issue 15)
+        "table_out": 1,  # the ROM's output into fabric registers (timing, issue 15)
         "address": 1,    # Y = x + d(x), clamped to the line, into the Left address registers
         "memory": 1,     # the line memories' synchronous read
         "difference": 1,  # I_l(Y) - I_r(x) (SAD: its absolute value; census: the Hamming distance)
@@ -334,23 +335,33 @@ class Fitness(wiring.Component):
                      rom_rd.addr.eq(Cat(diff_d[:dbits], q_phase if per_seg > 1 else Cat()))]
 
         pos_bits = cfg.position_bits  # Y = x + d(x) with d(x) in the disparity limit
-        base = Signal(signed(pos_bits), reset_less=True)  # x0 + d_i; Y of lane k = base + t[k]
-        m.d.sync += base.eq(q_x0 + q_d0)
+        base_rd = Signal(signed(pos_bits), name="base_rd", reset_less=True)  # x0 + d_i, beside the ROM read
+        m.d.sync += base_rd.eq(q_x0 + q_d0)
         if cfg.couple_weight:  # d_i - p_i of the segment's left gene, and whether to couple
             prior_diff = Signal(signed(cfg.gene_bits + 1), reset_less=True)
             coupled = Signal(reset_less=True)
             prior_i = Array(self.prior[j] for j in range(n))[c0.seg]
             m.d.sync += [prior_diff.eq(q_d0 - prior_i), coupled.eq(self.couple & c0.seg_first)]
-        v, c = stage_regs(v0, c0, "s2")
-        pen = rom_rd.data.pen  # w2 x O + w3 x U of the block, carried along to the adder tree
-        if cfg.couple_weight:  # min(weight x |d_i - p_i|, cap) of the segment's first block
-            dist = Signal(cfg.gene_bits + 1)
-            m.d.comb += dist.eq(Mux(prior_diff < 0, -prior_diff, prior_diff))
+        v1, c1 = stage_regs(v0, c0, "s2")
+
+        # timing (issue 15): the lane table ROM's output (a DP16KD read port without its output
+        # register, 4.1-4.3 ns clock-to-out on the ECP5) is registered before the lane adders and
+        # the clamp; the stage takes a pad cycle, so the depth is unchanged
+        table = Signal(rom_layout, name="table_q", reset_less=True)
+        base = Signal(signed(pos_bits), reset_less=True)  # x0 + d_i; Y of lane k = base + t[k]
+        m.d.sync += [table.eq(rom_rd.data), base.eq(base_rd)]
+        if cfg.couple_weight:  # min(weight x |d_i - p_i|, cap) of the segment's first block, in two steps
+            dist = Signal(cfg.gene_bits + 1, name="couple_dist", reset_less=True)
+            dist_on = Signal(name="couple_on", reset_less=True)
+            m.d.sync += [dist.eq(Mux(prior_diff < 0, -prior_diff, prior_diff)), dist_on.eq(coupled)]
+        v, c = stage_regs(v1, c1, "s3")
+        pen = table.pen  # w2 x O + w3 x U of the block, carried along to the adder tree
+        if cfg.couple_weight:
             scaled_dist = dist * cfg.couple_weight
             couple_term = Signal(range(cfg.max_couple + 1), reset_less=True)
-            m.d.sync += couple_term.eq(Mux(coupled, Mux(scaled_dist > cfg.max_couple, cfg.max_couple,
+            m.d.sync += couple_term.eq(Mux(dist_on, Mux(scaled_dist > cfg.max_couple, cfg.max_couple,
                                                         scaled_dist), 0))
-        stage = 2  # the stage whose inputs v, c, pen (and the datapath registers) are
+        stage = 3  # the stage whose inputs v, c, pen (and the datapath registers) are
 
         def advance():
             """The registers of valid, control and penalty into the next stage."""
@@ -364,7 +375,7 @@ class Fitness(wiring.Component):
         # ---- stage 1: Y = x + d(x), clamped to the line, into the address registers -------------
         for k in range(lanes):
             y = Signal(signed(pos_bits), name=f"y{k}")
-            m.d.comb += y.eq(base + rom_rd.data.t[k])
+            m.d.comb += y.eq(base + table.t[k])
             clamped = y
             if cfg.disp_max > 0:
                 clamped = Mux(y > w - 1, w - 1, clamped)

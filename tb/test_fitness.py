@@ -23,7 +23,7 @@ from amaranth.lib import data, memory, stream, wiring
 from amaranth.lib.wiring import In, Out
 
 from common import SIMULATORS, BlockTB, build_dir, env_json, pack, random_gaps, run_block, unpack
-from golden.config import Config
+from golden.config import Config, preset
 from golden.fitness import evaluate
 from rtl.common import citizen_layout, strobe
 from rtl.fitness import Fitness, min_depth, segment_layout, tagged_citizen_layout, total_layout
@@ -527,13 +527,17 @@ def test_fitness(sim, case, request):
 
 
 def test_minimum_depth():
-    """The paper configuration needs 10 cycles at 20 lanes; fewer are refused, more are padded."""
+    """The paper configuration needs 11 cycles at 20 lanes; fewer are refused, more are padded."""
     cfg = Config()
-    assert [min_depth(cfg, k) for k in (20, 10, 5, 4, 2, 1)] == [10, 9, 9, 9, 8, 8]
-    assert Fitness(cfg).depth == 11 and Fitness(cfg).stages["pad"] == 1
-    assert Fitness(cfg, depth=10).stages["pad"] == 0
+    assert [min_depth(cfg, k) for k in (20, 10, 5, 4, 2, 1)] == [11, 10, 10, 10, 9, 9]
+    assert Fitness(cfg).depth == 11 and Fitness(cfg).stages["pad"] == 0
+    assert Fitness(cfg, depth=12).stages["pad"] == 1
+    with pytest.raises(ValueError, match="^depth 10 is too short"):
+        Fitness(cfg, depth=10)
     sad = dataclasses.replace(cfg, match="sad", w1=3)
-    assert min_depth(sad, 20) == 10  # no square stage, one w1 x E stage
+    assert min_depth(sad, 20) == 11  # no square stage, one w1 x E stage
+    census = preset("segment")
+    assert min_depth(census, 20) == 10 and Fitness(census).stages["pad"] == 1  # no square stage
 
 
 _LANES = "lanes must be a divisor of the spacing 20 (20, 10, 5, 4, 2, 1), not "
@@ -545,10 +549,10 @@ _LANES = "lanes must be a divisor of the spacing 20 (20, 10, 5, 4, 2, 1), not "
     (dict(lanes=True), ValueError, _LANES + "True"),
     (dict(lanes="20"), ValueError, _LANES + "'20'"),
     (dict(depth=0), ValueError, "depth must be a positive integer, not 0"),
-    (dict(depth=8), ValueError, "depth 8 is too short for 20 lanes: this configuration needs at least 10 "
+    (dict(depth=8), ValueError, "depth 8 is too short for 20 lanes: this configuration needs at least 11 "
                                 "pipeline cycles"),
     (dict(lanes=1, depth=6), ValueError, "depth 6 is too short for 1 lanes: this configuration needs at "
-                                         "least 8 pipeline cycles"),
+                                         "least 9 pipeline cycles"),
     (dict(tag_bits=0), ValueError, "tag_bits must be a positive integer, not 0"),
 ], ids=["lanes3", "lanes40", "lanes_bool", "lanes_str", "depth0", "depth_short", "depth_short_lanes1",
         "tag0"])
