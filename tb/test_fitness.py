@@ -554,8 +554,11 @@ def test_minimum_depth():
         Fitness(cfg, depth=10)
     sad = dataclasses.replace(cfg, match="sad", w1=3)
     assert min_depth(sad, 20) == 11  # no square stage, one w1 x E stage
-    census = preset("segment")
+    census = preset("segment", match="census")
     assert min_depth(census, 20) == 10 and Fitness(census).stages["pad"] == 1  # no square stage
+    segment = preset("segment")  # census_ssd: the paper's stages, its weighted Hamming in the square
+    assert segment.match == "census_ssd" and min_depth(segment, 20) == 11
+    assert Fitness(segment).stages["pad"] == 0
 
 
 _LANES = "lanes must be a divisor of the spacing 20 (20, 10, 5, 4, 2, 1), not "
