@@ -106,17 +106,27 @@ def write_verilog(component, name: str, folder: Path) -> Path:
     return path
 
 
+#: Yosys's time-0 trigger register: ``reg \$auto$verilog_backend.cc:N:dump_module$K = 0;``
+_TRIGGER = re.compile(r"^(\s*)reg (\\\$auto\$verilog_backend\.cc:\d+:dump_module\$\d+ ) = 0;$", re.M)
+
+
 def icarus_source(text: str) -> str:
-    """The Verilog Icarus simulates: each ``always @*`` becomes SystemVerilog's ``always_comb``.
+    """The Verilog Icarus simulates: Yosys's time-0 trigger registers get an event at time 0.
 
     An ``always @*`` block runs only when one of its inputs changes, so a block whose inputs keep
     their initial values (a table lookup on a register that is still 0) never runs and its output
-    stays undefined. Yosys adds a trigger register (``reg init = 0``) for this, but Icarus 11 gives
-    declaration initialisers no event, so the first use after power-up can see an undefined value.
-    ``always_comb`` also runs at time 0 (IEEE 1800 9.2.2.2.2). The design's own Verilog (what
-    ``seeing-eye verilog`` writes for XST) stays Verilog-2001; only Icarus's copy changes.
+    stays undefined. Yosys adds a trigger register (``reg init = 0``) that every such block reads,
+    but Icarus 11 gives declaration initialisers no event. Here an ``initial #0`` sets the trigger
+    to 1 once every process waits, so every ``always @*`` block runs at time 0.
+
+    (The earlier copy turned each ``always @*`` into ``always_comb``. Icarus 11 makes an
+    ``always_comb`` that reads a constant part select sensitive to the whole vector, and on the top
+    level those blocks re-triggered each other without end at the first cycle of an engine's OUT
+    step: simulated time stopped. ``always @*`` has no such loop and runs several times faster.)
+    The design's own Verilog (what ``seeing-eye verilog`` writes for XST) is unchanged.
     """
-    return text.replace("always @* begin", "always_comb begin")
+    return _TRIGGER.sub(lambda m: f"{m.group(1)}reg {m.group(2)}= 0;\n{m.group(1)}initial #0 {m.group(2)}= 1'b1;",
+                        text)
 
 
 def tool_env() -> dict:
@@ -343,8 +353,8 @@ class SimRun:
 
 
 def _model_sources(settings: SimSettings, component, sources) -> list:
-    """(file name, text) of every source as the simulator gets it (Icarus's ``always_comb`` copy of
-    Amaranth output)."""
+    """(file name, text) of every source as the simulator gets it (Icarus's copy of Amaranth output,
+    :func:`icarus_source`)."""
     files = []
     if component is not None:
         files.append((f"{settings.toplevel}.v", verilog(component, settings.toplevel)))
@@ -463,7 +473,7 @@ def run_cocotb(settings: SimSettings, test_module: str, component=None, *, sourc
 def lint(path: Path, toplevel: str, sim: str = "verilator") -> subprocess.CompletedProcess:
     """Lint a Verilog file with one simulator's front end: ``verilator --lint-only -Wall`` with
     :data:`LINT_WAIVERS`, or ``iverilog -g2001 -Wall`` (the design's own Verilog-2001, not the
-    ``always_comb`` copy Icarus simulates; no waivers)."""
+    copy Icarus simulates, :func:`icarus_source`; no waivers)."""
     env = tool_env()
     check_simulator(sim, env)
     if sim == "verilator":

@@ -6,8 +6,8 @@ with the golden model. The camera sends every line up to the last selected one, 
 start near the top of the frame to keep Icarus short.
 
 Configurations other than the default (issue 14) run through the command line as a user types them,
-one Verilator model each and several pairs or line sets per model: the range 0..127, and a 752-pixel
-camera line (EuRoC's raw frames, rectified with their calibration and padded to 760).
+on one Verilator model with several pairs: a 752-pixel camera line (EuRoC's raw frames, rectified
+with their calibration and padded to 760) over the range 0..127.
 """
 
 from __future__ import annotations
@@ -198,42 +198,41 @@ def middlebury(name: str) -> Path:
     return folder
 
 
-def test_cosim_range_0_127(tmp_path, capsys):
-    """``--set disp_max=127`` (a 128-level sweep, 13-bit disparities) on one model: the demo pair, and
-    Middlebury Art (true disparities 37..112 at its 695x555, read in place) resized to the same
-    640x480, on lines where the scene is nearer than the default range's 63 pixels."""
+def test_cosim_752_camera_and_range_0_127(tmp_path, capsys):
+    """Two configurations other than the default on one model, as a user types them: a real 752x480
+    camera (EuRoC's raw frames, rectified with their sensor.yaml) seen as 760-pixel lines (38 control
+    points, the map cropped back to 752), over ``--set disp_max=127`` (a 128-level sweep, 13-bit
+    disparities); then Middlebury Art (true disparities 37..112 at its 695x555, read in place)
+    resized to the same 752x480, on lines where the scene is nearer than the default range's 63
+    pixels, on the same model."""
+    euroc = DATA / "euroc_micro"
+    frames = sorted((euroc / "mav0" / "cam0" / "data").glob("*.png"))
+    if not frames:
+        pytest.fail(f"the EuRoC frames are missing: looked for {euroc}/mav0/cam0/data")
+    left, right = frames[10], euroc / "mav0" / "cam1" / "data" / frames[10].name
     wide = ["--mode", "segment", "--set", "disp_max=127"]
-    rep = sim_cli([*wide, "--lines", "100:104"], tmp_path / "demo", capsys)
-    assert rep["config"]["disp_max"] == 127 and rep["lines_checked"] == 4
+    rep = sim_cli([*wide, "--left", str(left), "--right", str(right), "--calib", str(euroc / "mav0"),
+                   "--lines", "200:204"], tmp_path / "euroc", capsys)
+    assert (rep["width"], rep["matcher_width"], rep["lines_checked"]) == (752, 760, 4)
+    assert rep["config"]["disp_max"] == 127
     art = middlebury("art")
     rep = sim_cli([*wide, "--left", str(art / "left.png"), "--right", str(art / "right.png"),
-                   "--resize", "640x480", "--lines", "150:480:110"], tmp_path / "art", capsys)
-    assert rep["build_s"] == 0 and rep["lines_checked"] == 3  # the demo's model, reused
+                   "--resize", "752x480", "--lines", "150:480:110"], tmp_path / "art", capsys)
+    assert rep["build_s"] == 0 and rep["lines_checked"] == 3  # the EuRoC run's model, reused
+    assert (rep["width"], rep["matcher_width"]) == (752, 760)
 
 
-@pytest.mark.slow  # open defect: after this session's merges it did not finish (see the docstring)
 def test_cosim_icarus_160(tmp_path, capsys):
     """The top level on Icarus at 160x120 (the demo pair resized; 8 control points): two lines, the
     second seeded from the first, equal to the golden model bit for bit and to the cycle model.
 
-    Known open defect (2026-12-16): with the census + SSD cost and the back-pressure Top merged, this
-    run did not end on Icarus (the same frame takes 2,581 cycles on Verilator, bit-exact; Icarus ran
-    past 10,000 cycles without a line), so it is kept out of the default suite until it is found.
-    The blocks and the line engine pass on Icarus."""
+    This case found an Icarus defect (2026-12-16): with ``always @*`` turned into ``always_comb``,
+    Icarus 11 re-triggered the top level's combinational blocks without end at the first cycle of
+    the engine's OUT step (simulated time stopped at cycle 1,185). :func:`sim.hdl.icarus_source`
+    now keeps ``always @*``; the run ends in 2,581 cycles, as on Verilator."""
     rep = sim_cli(["--simulator", "icarus", "--mode", "segment", "--set", "width=160", "--set", "height=120",
                    "--resize", "160x120", "--lines", "0:2"], tmp_path / "small", capsys)
     assert (rep["simulator"], rep["width"], rep["lines_checked"]) == ("icarus", 160, 2)
     assert rep["cycle_model_mismatches"] == 0, rep["cycle_model_first"]
 
 
-def test_cosim_752_camera_line(tmp_path, capsys):
-    """A real 752x480 camera (EuRoC's raw frames, rectified with their sensor.yaml): the top level
-    sees 760-pixel lines (38 control points), the map is cropped back to 752."""
-    euroc = DATA / "euroc_micro"
-    frames = sorted((euroc / "mav0" / "cam0" / "data").glob("*.png"))
-    if not frames:
-        pytest.fail(f"the EuRoC frames are missing: looked for {euroc}/mav0/cam0/data")
-    left, right = frames[10], euroc / "mav0" / "cam1" / "data" / frames[10].name
-    rep = sim_cli(["--left", str(left), "--right", str(right), "--calib", str(euroc / "mav0"),
-                   "--mode", "segment", "--lines", "200:204"], tmp_path / "euroc", capsys)
-    assert (rep["width"], rep["matcher_width"], rep["lines_checked"]) == (752, 760, 4)
