@@ -380,7 +380,10 @@ CASES = [
     # small configuration and an early stop here, and 20 full-size lines per mode in the slow suite
     # (test_line_engine_icarus_20). The default suite keeps each case to a few lines (make test's
     # 8-minute budget); the slow suite runs 20 lines per mode on Verilator as well (SLOW_CASES).
-    ("verilator", "paper", [10, 250], None),
+    # the paper GA's every line is 100 generations: the mode-independent checks that cost whole extra
+    # lines (a starved FIFO, Python watching every cycle) run on segment and stop-small here, and on
+    # paper in the slow suite
+    ("verilator", "paper", [10, 250], ["check_real_lines", "check_reset_mid_line", "check_checker_fails"]),
     ("verilator", "segment", list(range(200, 210)), None),
     ("verilator", "stop-small", [25, 75], None),
     ("icarus", "paper-small", [40], "check_real_lines"),  # the other checks: segment-small
