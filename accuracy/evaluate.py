@@ -91,8 +91,11 @@ ABLATIONS = [
      {"match": "ssd", "w2": 256, "w3": 256, "stop_cost_per_pixel": 16}),
     ("SAD", "absolute differences instead of census + SSD (w2 = w3 = 16, stop below 4 per pixel)",
      {"match": "sad", "w2": 16, "w3": 16, "stop_cost_per_pixel": 4}),
-    ("coupling 64/512", "each gene also costs min(64 x abs(d_i - seed_i), 512), seed_i the seed's gene one "
-     "line up (the census-only cost's 1/8 in census_ssd units)", {"couple_weight": 64, "couple_cap": 512}),
+    ("no coupling", "genes not coupled to the seed's (the preset before: couple_weight = couple_cap = 0)",
+     {"couple_weight": 0, "couple_cap": 0}),
+    ("coupling 64/512", "each gene costs min(64 x abs(d_i - seed_i), 512) instead of the preset's "
+     "min(128 x abs(d_i - seed_i), 2048), seed_i the seed's gene one line up",
+     {"couple_weight": 64, "couple_cap": 512}),
     ("no stall stop", "all 100 generations unless the cost falls below the threshold",
      {"stall_generations": 0}),
     ("stall stop 2", "stop after 2 generations without change", {"stall_generations": 2}),
@@ -108,7 +111,7 @@ METHODS = [
     ("StereoSGBM filled", "OpenCV StereoSGBM, holes filled"),
     ("segment", "golden segment (recommended)"),
     ("paper", "golden paper"),
-    ("dp", "exact optimum of the same cost (DP, reference)"),
+    ("dp", "exact optimum of the same cost without the coupling (DP, reference)"),
     ("spline_fit", "least-squares spline fit to the truth (the spline's limit)"),
 ]
 
@@ -227,6 +230,19 @@ def dp_lines(il, ir, cfg: Config, rows) -> tuple[np.ndarray, np.ndarray]:
     return disp, costs
 
 
+def coupled_optima(left, right, cfg: Config, res, lines, both, opt) -> np.ndarray:
+    """The exact optimum of each coupled line's own cost (:func:`golden.dp.solve` with the prior the
+    GA coupled it to: the genes of the line ``seed_lag`` places before it), on the lines ``both``
+    marks; the first ``seed_lag`` lines are not coupled and keep their optimum ``opt``."""
+    il, ir = matcher_lines(left, right, cfg)
+    genes = res.per_line("genes")
+    out = np.array(opt, dtype=np.int64)
+    for k, j in enumerate(np.flatnonzero(both)):
+        if j >= cfg.seed_lag:
+            out[k] = solve(il[lines[j]], ir[lines[j]], cfg, genes[j - cfg.seed_lag])[1]
+    return out
+
+
 def run_mode(left, right, truth, cfg: Config, seed: int, rows, dp_costs, image_width: int):
     """(metrics and work of one mode at one seed on the lines ``rows``, its map cropped)."""
     t0 = time.perf_counter()
@@ -235,6 +251,8 @@ def run_mode(left, right, truth, cfg: Config, seed: int, rows, dp_costs, image_w
     lines = np.sort(rows)
     both = dp_costs[lines] >= 0  # the lines the DP solved
     cost, opt = res.per_line("cost")[both], dp_costs[lines][both]
+    if cfg.couple_weight and cfg.seed_prev_line:  # a coupled line's own optimum, given its seed
+        opt = coupled_optima(left, right, cfg, res, lines, both, opt)
     gap = cost / np.maximum(opt, 1) - 1
     disp = res.disparity[:, :image_width]
     out = rounded(metrics(disp[rows], truth[rows, :image_width]))
@@ -576,6 +594,25 @@ def _pair_section(r: dict) -> list[str]:
     return out
 
 
+def ga_study_table(run: dict, sgbm: dict) -> list[str]:
+    """A run of the segment GA itself (``scripts/ga_study.py``, kept in ``docs/cost_study.json`` with
+    ``"kind": "ga"``): bad-2 % per pair of each variant, the mean, and the pairs at or below SGBM."""
+    names = [p["name"] for p in run["pairs"]]
+    heads = ["segment GA variant"] + names + ["mean", "<= SGBM", "generations (mean)"]
+    rows = []
+    for v in run["variants"]:
+        vals = [p[v["name"]]["bad2"] for p in run["pairs"]]
+        gens = [p[v["name"]].get("gens") for p in run["pairs"]]
+        wins = sum(x <= sgbm[n] for x, n in zip(vals, names) if n in sgbm)
+        row = {"segment GA variant": v["desc"], "mean": f"{np.mean(vals):.2f}",
+               "<= SGBM": f"{wins} of {len(vals)}",
+               "generations (mean)": f"{np.mean(gens):.2f}" if None not in gens else "-"}
+        row.update({n: f"{x:.1f}" for n, x in zip(names, vals)})
+        rows.append(row)
+    return [f"The segment GA itself (golden model, every line, frame seed {run['seed']}; "
+            f"`{run['command']}`):", "", table(rows, heads, heads), ""]
+
+
 def cost_study_section(study: list, rep: dict) -> list[str]:
     """The cost study (``scripts/cost_study.py``, ``docs/cost_study.json``): bad-2 of the exact
     optimum (DP) of each candidate cost on every pair, against SGBM with its holes counted as bad."""
@@ -588,6 +625,9 @@ def cost_study_section(study: list, rep: dict) -> list[str]:
            "setting is a chain of lines, as the hardware runs it). Bad-2 %; the last column counts the "
            "pairs at or below SGBM with its holes counted as bad (this report's).", ""]
     for run in study:
+        if run.get("kind") == "ga":
+            out += ga_study_table(run, sgbm)
+            continue
         names = [p["name"] for p in run["pairs"]]
         heads = ["cost", "coupling"] + names + ["mean", "<= SGBM"]
         rows = []

@@ -87,9 +87,9 @@ class Config:
     Coupling to the line before (segment GA, issue 19)
         ``couple_weight`` > 0 adds to each gene of a seeded line ``min(couple_weight x |d_i - p_i|,
         couple_cap)``, p the seed (the previous line's result): SGM's truncated smoothness term
-        between control points one line apart (:func:`golden.fitness.coupling`). Off in both
-        presets: on the exact optimum it gains 1.7 points of bad-2 with the squared differences, and
-        its measurement with the census cost is in ``docs/evaluation.md``.
+        between control points one line apart (:func:`golden.fitness.coupling`). Off in the paper
+        mode; the segment preset couples with 128 per pixel of gene difference, capped at 2048
+        (:data:`SEGMENT_COST`).
 
     Stopping and selection (section 3.1)
         The paper stops when a citizen's cost falls below "a predetermined threshold" and keeps a
@@ -342,7 +342,15 @@ class Config:
 #: 8th line: 484 has a mean bad-2 of 21.83 % against 22.48 % at 1024 and 23.05 % at 2025, and is the
 #: lowest of the three on every pair (``docs/evaluation.md``, the cost study; the census codes alone
 #: have 22.8 % and the paper's squared differences 29.0 % on every 4th line).
-SEGMENT_COST = dict(match="census_ssd", w2=256, w3=256, stop_cost_per_pixel=0)
+#:
+#: Each gene of a seeded line is coupled to the same gene of the line before (the seed):
+#: ``min(128 x |d_i - p_i|, 2048)`` (``couple_weight``, ``couple_cap``; powers of two, so a shift and a
+#: compare in the fitness module). Chosen by the exact optimum of the chain of lines (DP, every line of
+#: all 9 pairs: 21.79 % without, 20.26 % with, better on every pair) and checked on the GA itself
+#: (seeds 0, 1, 2: 21.86 % mean without, 20.24 % with, better on every pair at every seed); 128/4096
+#: lost teddy (16.1 % against 14.3 %), 192/1024 moebius. See the cost study in ``docs/evaluation.md``.
+SEGMENT_COST = dict(match="census_ssd", w2=256, w3=256, stop_cost_per_pixel=0, couple_weight=128,
+                    couple_cap=2048)
 
 #: Named modes, the paper's first and the recommended one second.
 MODES = {

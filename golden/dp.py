@@ -6,6 +6,10 @@ over the disparity levels of each gene finds its minimum exactly:
 ``A_0(v) = 0``, ``A_(i+1)(v') = min_v A_i(v) + S_i(v, v')``, and the last segment, which depends on
 gene n-1 alone, is added at the end. The accumulation runs in float64 (the costs are integers below
 2**53, so it is exact).
+
+A coupled line (``couple_weight`` > 0, :func:`golden.fitness.coupling`) adds to gene i the term
+``min(couple_weight * |v - p_i|, couple_cap)`` of its prior p (the seed): a cost of gene i alone, so
+the chain stays a chain and ``solve(..., prior=p)`` is the exact optimum of the coupled cost.
 """
 
 from __future__ import annotations
@@ -16,7 +20,7 @@ from .config import Config
 from .fitness import matching_term
 from .spline import round_table
 
-__all__ = ["pair_penalties", "cost_volume", "segment_tables", "solve", "solve_volume"]
+__all__ = ["pair_penalties", "cost_volume", "segment_tables", "prior_terms", "solve", "solve_volume"]
 
 
 def _lane_disparity(cfg: Config) -> np.ndarray:
@@ -64,21 +68,34 @@ def segment_tables(il: np.ndarray, ir: np.ndarray, cfg: Config, vol: np.ndarray 
     return tables, last
 
 
-def solve(il: np.ndarray, ir: np.ndarray, cfg: Config) -> tuple[np.ndarray, int]:
-    """(genes, cost) of the exact minimum of the integer cost on one line pair."""
-    return solve_volume(cost_volume(il, ir, cfg), cfg)
+def prior_terms(prior, cfg: Config) -> np.ndarray:
+    """unary[i, v] = min(couple_weight * |level v - p_i|, couple_cap) of the prior genes ``prior`` (n,),
+    zeros without a prior or without coupling."""
+    lv = np.arange(cfg.disp_min, cfg.disp_max + 1)
+    if prior is None or not cfg.couple_weight:
+        return np.zeros((cfg.n_genes, len(lv)), dtype=np.int64)
+    diff = np.abs(lv[None, :] - np.asarray(prior, dtype=np.int64)[:, None])
+    return np.minimum(cfg.couple_weight * diff, cfg.couple_cap)
 
 
-def solve_volume(vol: np.ndarray, cfg: Config) -> tuple[np.ndarray, int]:
-    """(genes, cost) of the exact minimum over the spline of a given matching-cost volume."""
+def solve(il: np.ndarray, ir: np.ndarray, cfg: Config, prior=None) -> tuple[np.ndarray, int]:
+    """(genes, cost) of the exact minimum of the integer cost on one line pair (coupled to the genes
+    ``prior`` when given and ``cfg.couple_weight`` > 0)."""
+    return solve_volume(cost_volume(il, ir, cfg), cfg, prior)
+
+
+def solve_volume(vol: np.ndarray, cfg: Config, prior=None) -> tuple[np.ndarray, int]:
+    """(genes, cost) of the exact minimum over the spline of a given matching-cost volume (coupled to
+    ``prior``, see :func:`prior_terms`)."""
     tables, last = segment_tables(None, None, cfg, vol)
     n, lv = cfg.n_genes, np.arange(cfg.disp_min, cfg.disp_max + 1)
-    acc = np.zeros(len(lv))
+    unary = prior_terms(prior, cfg)
+    acc = unary[0].astype(np.float64)
     back = np.zeros((n, len(lv)), dtype=np.int64)
     for i in range(n - 1):
         tot = acc[:, None] + tables[i]
         back[i + 1] = tot.argmin(0)
-        acc = tot.min(0)
+        acc = tot.min(0) + unary[i + 1]
     acc = acc + last
     g = np.zeros(n, dtype=np.int64)
     g[-1] = acc.argmin()

@@ -49,6 +49,20 @@ def census(lines: np.ndarray, radius: int) -> np.ndarray:
     return np.stack(bits, axis=-1)
 
 
+def census2d(img: np.ndarray, rx: int, ry: int, sx: int = 1, sy: int = 1) -> np.ndarray:
+    """2-D census codes (H, W, bits) of a whole (smoothed) image: [I(y + dy, x + dx) > I(y, x)] for the
+    offsets of the (2 rx + 1) x (2 ry + 1) window every sx-th column and sy-th row (the centre left
+    out), the image's edge pixels repeated past its edges."""
+    h, w = img.shape
+    ys, xs = np.arange(h), np.arange(w)
+    bits = []
+    for dy in range(-ry, ry + 1, sy):
+        for dx in range(-rx, rx + 1, sx):
+            if dx or dy:
+                bits.append(img[np.clip(ys + dy, 0, h - 1)][:, np.clip(xs + dx, 0, w - 1)] > img)
+    return np.stack(bits, axis=-1)
+
+
 def highpass(lines: np.ndarray, radius: int) -> np.ndarray:
     """I(x) * (2r+1) minus the sum of the 2r+1 pixels around x (ends repeated): the line less its local
     mean, in integers (scaled by 2r+1)."""
@@ -64,10 +78,16 @@ def parse_term(text: str) -> dict:
     """``name:k=v,k=v``: keys ``ssd`` (weight of squared differences, default 1), ``trunc`` (clip the
     squared difference there), ``sad``, ``cen`` (census weight per differing bit), ``cr`` (census
     radius, 4), ``hp`` (high-pass radius: match I - local mean instead of I), ``P`` (w2 = w3),
-    ``lam``/``cap`` lists separated by ``/`` (coupling penalty min(lam * |d - prev|, cap) per gene)."""
+    ``lam``/``cap`` lists separated by ``/`` (coupling penalty min(lam * |d - prev|, cap) per gene);
+    ``cy`` (vertical census radius: a 2-D census of (2 cr + 1) x (2 cy + 1) pixels of the smoothed
+    images), ``csx``/``csy`` (the 2-D census window's column and row step: sparse windows), ``agg``
+    (sum the matching term over the lines y - agg .. y + agg), and two stages after the DP on the
+    disparity map: ``ref`` (per pixel, the level within +-ref of the spline's rounded disparity with the
+    least matching term summed over x - rw .. x + rw) then ``med`` (the median of lines y - med ..
+    y + med of the map, the frame's edge lines repeated)."""
     name, _, body = text.partition(":")
     t = {"name": name, "ssd": 1, "trunc": 0, "sad": 0, "cen": 0, "cr": 4, "hp": 0, "P": 256,
-         "lam": "0", "cap": "0"}
+         "lam": "0", "cap": "0", "cy": 0, "csx": 1, "csy": 1, "agg": 0, "med": 0, "ref": 0, "rw": 0}
     for kv in filter(None, body.split(",")):
         k, v = kv.split("=")
         t[k] = v if k in ("lam", "cap") else int(v)
@@ -88,9 +108,21 @@ def describe(t: dict) -> str:
             kind += f" truncated at {t['trunc']}"
         w = t["sad"] or t["ssd"]
         parts.append(kind if w == 1 else f"{w} x {kind}")
-    if t["cen"]:
+    if t["cen"] and t["cy"]:
+        nb = len(range(-t["cr"], t["cr"] + 1, t["csx"])) * len(range(-t["cy"], t["cy"] + 1, t["csy"])) - 1
+        sparse = f", every {t['csx']}x{t['csy']}" if t["csx"] > 1 or t["csy"] > 1 else ""
+        parts.append(f"{t['cen']} x 2-D census Hamming ({2 * t['cr'] + 1}x{2 * t['cy'] + 1}{sparse}, {nb} bits)")
+    elif t["cen"]:
         parts.append(f"{t['cen']} x census Hamming ({2 * t['cr']} bits)")
-    return " + ".join(parts) + f"; w2 = w3 = {t['P']}"
+    text = " + ".join(parts)
+    if t["agg"]:
+        text = f"({text}) summed over {2 * t['agg'] + 1} lines"
+    text += f"; w2 = w3 = {t['P']}"
+    if t["ref"]:
+        text += f"; then per pixel +-{t['ref']} search ({2 * t['rw'] + 1}-pixel window)"
+    if t["med"]:
+        text += f"; then vertical median of {2 * t['med'] + 1} lines"
+    return text
 
 
 def volumes(il: np.ndarray, ir: np.ndarray, cfg, t: dict):
@@ -106,10 +138,13 @@ def volumes(il: np.ndarray, ir: np.ndarray, cfg, t: dict):
     else:
         scale = 1
     cl = cr = None
-    if t["cen"]:
+    if t["cen"] and t["cy"]:
+        cl, cr = (census2d(v, t["cr"], t["cy"], t["csx"], t["csy"]) for v in (il, ir))
+    elif t["cen"]:
         cl, cr = census(il, t["cr"]), census(ir, t["cr"])
+    h = il.shape[0]
 
-    def vol(y):
+    def vol1(y):
         v = np.zeros((w, len(lv)), dtype=np.int64)
         if t["ssd"] or t["sad"]:
             diff = al[y][pos] - ar[y][:, None]
@@ -123,6 +158,12 @@ def volumes(il: np.ndarray, ir: np.ndarray, cfg, t: dict):
             ham = (cl[y][pos] != cr[y][:, None, :]).sum(-1)
             v += t["cen"] * ham
         return v
+
+    if not t["agg"]:
+        return vol1
+
+    def vol(y):  # the matching term summed over lines y - agg .. y + agg (edge lines repeated)
+        return sum(vol1(min(max(y + dy, 0), h - 1)) for dy in range(-t["agg"], t["agg"] + 1))
     return vol
 
 
@@ -143,6 +184,22 @@ def solve_chain(tables, last, unary):
     for i in range(n - 1, 0, -1):
         g[:, i - 1] = back[rows, i, g[:, i]]
     return g
+
+
+def refine(disp: np.ndarray, v: np.ndarray, cfg, r: int, rw: int) -> np.ndarray:
+    """Per pixel, the whole-pixel level within +-r of the spline's rounded disparity ``disp`` (K, W)
+    whose matching term ``v`` (W, levels), summed over the pixels x - rw .. x + rw, is least (ties to
+    the nearest level)."""
+    w, levels = v.shape
+    c = np.concatenate([np.zeros((1, levels), dtype=np.int64), np.cumsum(v, axis=0)])
+    x = np.arange(w)
+    box = c[np.clip(x + rw + 1, 0, w)] - c[np.clip(x - rw, 0, w)]  # (W, levels)
+    offs = np.array([0] + [s * j for j in range(1, r + 1) for s in (-1, 1)])
+    base = np.rint(disp).astype(np.int64) - cfg.disp_min
+    idx = np.clip(base[..., None] + offs, 0, levels - 1)  # (K, W, 2r+1)
+    cost = box[x[None, :, None], idx]
+    best = np.take_along_axis(idx, cost.argmin(-1)[..., None], -1)[..., 0]
+    return (best + cfg.disp_min).astype(np.float64)
 
 
 def study_pair(args) -> dict:
@@ -172,7 +229,11 @@ def study_pair(args) -> dict:
         prev = None
         bad = np.zeros(len(coup))
         known = 0
-        for y in rows:
+        k = t["med"]
+        # the lines to solve: the studied ones and, for the vertical median, their neighbours
+        need = sorted({min(max(int(y) + dy, 0), h - 1) for y in rows for dy in range(-k, k + 1)})
+        maps = {}
+        for y in need:
             v = vol_of(y)
             tables = v[seg_x, dd[None]].sum(-1) + pen[None]
             last = v[(n - 1) * m + np.arange(m)].sum(0)
@@ -183,7 +244,16 @@ def study_pair(args) -> dict:
                 unary = np.minimum(lam * delta, cap)
             g = solve_chain(tables, last, unary)
             prev = g
-            disp = disparity_float(lv[g], cfg)[:, ::-1][:, :w]
+            disp = disparity_float(lv[g], cfg)
+            if t["ref"]:
+                disp = refine(disp, v, cfg, t["ref"], t["rw"])
+            maps[y] = disp[:, ::-1][:, :w]
+        for y in rows:
+            if k:
+                disp = np.median(np.stack([maps[min(max(int(y) + dy, 0), h - 1)]
+                                           for dy in range(-k, k + 1)]), axis=0)
+            else:
+                disp = maps[y]
             tr = truth[y]
             ok = np.isfinite(tr)
             known += ok.sum()

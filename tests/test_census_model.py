@@ -139,6 +139,10 @@ def test_coupling_needs_the_segment_ga_and_both_values():
     with pytest.raises(ConfigError, match="couple_weight needs the segment GA"):
         preset("paper", couple_weight=1, couple_cap=4)
     with pytest.raises(ConfigError, match="both 0 or both positive"):
-        preset("segment", couple_weight=1)
+        preset("segment", couple_weight=0)
+    with pytest.raises(ConfigError, match="both 0 or both positive"):
+        preset("segment", couple_cap=0)
+    seg = preset("segment")  # the recommended mode couples each gene to the line before
+    assert (seg.couple_weight, seg.couple_cap) == (128, 2048) and seg.max_couple == 2048
     with pytest.raises(ConfigError, match="needs an even pixel_bits"):
         preset("segment", pixel_bits=7)

@@ -188,6 +188,23 @@ def test_dp_is_the_exact_minimum():
         assert total(il, ir, genes[None, None], cfg)[0, 0] == cost
 
 
+def test_dp_with_a_prior_is_the_exact_minimum_of_the_coupled_cost():
+    """solve(..., prior) minimises the cost plus the coupling to the prior genes (issue 19)."""
+    cfg = Config(algorithm="segment", width=60, spacing=20, disp_min=0, disp_max=7, couple_weight=3,
+                 couple_cap=10)
+    rng = np.random.default_rng(8)
+    allg = np.array(list(itertools.product(range(8), repeat=3)))
+    for _ in range(3):
+        il = rng.integers(0, 256, (1, 60))
+        ir = np.roll(il, 2) // 2 + rng.integers(0, 40, (1, 60))
+        prior = rng.integers(0, 8, (1, 3))
+        genes, cost = solve(il[0], ir[0], cfg, prior[0])
+        brute = total(il, ir, allg[None], cfg, prior)[0]
+        assert cost == brute.min()
+        assert total(il, ir, genes[None, None], cfg, prior)[0, 0] == cost
+        assert solve(il[0], ir[0], cfg)[1] == total(il, ir, allg[None], cfg)[0].min()
+
+
 def test_ga_never_beats_the_optimum(demo_lines):
     il, ir = demo_lines
     cfg = preset("segment")
