@@ -109,7 +109,8 @@ def describe(t: dict) -> str:
         w = t["sad"] or t["ssd"]
         parts.append(kind if w == 1 else f"{w} x {kind}")
     if t["cen"] and t["cy"]:
-        nb = len(range(-t["cr"], t["cr"] + 1, t["csx"])) * len(range(-t["cy"], t["cy"] + 1, t["csy"])) - 1
+        nb = sum(1 for dy in range(-t["cy"], t["cy"] + 1, t["csy"])
+                 for dx in range(-t["cr"], t["cr"] + 1, t["csx"]) if dx or dy)
         sparse = f", every {t['csx']}x{t['csy']}" if t["csx"] > 1 or t["csy"] > 1 else ""
         parts.append(f"{t['cen']} x 2-D census Hamming ({2 * t['cr'] + 1}x{2 * t['cy'] + 1}{sparse}, {nb} bits)")
     elif t["cen"]:
