@@ -579,8 +579,9 @@ def _pair_section(r: dict) -> list[str]:
              "work (of the paper's budget)", "time s"]
     seg, pap = m["segment"], m["paper"]
     gap = (f"The segment GA's cost is a median {seg['cost_gap_median_pct']} % above the exact optimum "
-           f"({seg['lines_at_optimum_pct']} % of its lines at the optimum, bad-2 "
-           f"{seg['bad2'] - m['dp']['bad2']:+.2f} points from the optimum's); the paper GA's "
+           f"of its own cost (a coupled line's given its seed) ({seg['lines_at_optimum_pct']} % of its "
+           f"lines at the optimum, bad-2 {seg['bad2'] - m['dp']['bad2']:+.2f} points from the DP row's, "
+           f"which has no coupling); the paper GA's "
            f"{pap['cost_gap_median_pct']} % ({pap['lines_at_optimum_pct']} %, "
            f"{pap['bad2'] - m['dp']['bad2']:+.2f} points).")
     out = [f"### {r['name']}", "",
