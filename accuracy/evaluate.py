@@ -72,6 +72,9 @@ PAPER_LINE_STEP = 4
 PANEL_SIDE = 360
 PICTURE_BYTES = 300_000
 
+#: The coupling off (the ablations of other matching terms: the preset's coupling weight is in
+#: census_ssd units).
+NO_COUPLING = {"couple_weight": 0, "couple_cap": 0}
 #: Ablations of the segment GA: (name, what it measures, config overrides).
 ABLATIONS = [
     ("segment (recommended)", "sweep + seed from the previous line + parity steps + stall stop", {}),
@@ -85,14 +88,15 @@ ABLATIONS = [
     ("small steps only", "steps of +-1..3 only",
      {"steps": tuple([-3, -3, -2, -2, -2, -1, -1, -1] * 2 + [1, 1, 1, 2, 2, 2, 3, 3] * 2)}),
     ("census only", "the census Hamming distance without the truncated squared difference "
-     "(w2 = w3 = 4, the preset before census_ssd)", {"match": "census", "w2": 4, "w3": 4}),
+     "(w2 = w3 = 4, no coupling: the preset before census_ssd)",
+     {"match": "census", "w2": 4, "w3": 4, **NO_COUPLING}),
     ("SSD (before issue 19)", "squared differences of the smoothed pixels instead of census + SSD "
-     "(w2 = w3 = 256, stop below 16 per pixel)",
-     {"match": "ssd", "w2": 256, "w3": 256, "stop_cost_per_pixel": 16}),
-    ("SAD", "absolute differences instead of census + SSD (w2 = w3 = 16, stop below 4 per pixel)",
-     {"match": "sad", "w2": 16, "w3": 16, "stop_cost_per_pixel": 4}),
+     "(w2 = w3 = 256, stop below 16 per pixel, no coupling)",
+     {"match": "ssd", "w2": 256, "w3": 256, "stop_cost_per_pixel": 16, **NO_COUPLING}),
+    ("SAD", "absolute differences instead of census + SSD (w2 = w3 = 16, stop below 4 per pixel, "
+     "no coupling)", {"match": "sad", "w2": 16, "w3": 16, "stop_cost_per_pixel": 4, **NO_COUPLING}),
     ("no coupling", "genes not coupled to the seed's (the preset before: couple_weight = couple_cap = 0)",
-     {"couple_weight": 0, "couple_cap": 0}),
+     NO_COUPLING),
     ("coupling 64/512", "each gene costs min(64 x abs(d_i - seed_i), 512) instead of the preset's "
      "min(128 x abs(d_i - seed_i), 2048), seed_i the seed's gene one line up",
      {"couple_weight": 64, "couple_cap": 512}),
