@@ -8,7 +8,13 @@ from amaranth.lib.wiring import In, Out
 
 from golden.config import Config
 
-__all__ = ["citizen_layout", "strobe", "lane_read", "word_read"]
+__all__ = ["LINE_READ_LATENCY", "citizen_layout", "strobe", "lane_read", "word_read"]
+
+#: Cycles from a line-memory read address to its data (:func:`lane_read`, :func:`word_read`): the
+#: block RAM's synchronous read and a register on its output (timing, issue 15: the DP16KD's read data
+#: without a register, 4.3 ns clock-to-out, then a long route and the line-pair multiplexer into the
+#: census popcount, was the segment board's critical path). The fitness module's ``memory`` stage.
+LINE_READ_LATENCY = 2
 
 
 def citizen_layout(cfg: Config) -> data.ArrayLayout:
@@ -30,8 +36,9 @@ def strobe(payload) -> wiring.Signature:
 def lane_read(cfg: Config, lanes: int) -> wiring.Signature:
     """``lanes`` independent read ports into a line of pixels, seen from the reader.
 
-    ``addr[k]`` (a pixel position 0 .. W-1) in one cycle gives ``data[k]`` in the next (a block
-    RAM's synchronous read; a pixel is a line-memory word of ``cfg.word_bits``). The "Left" line
+    ``addr[k]`` (a pixel position 0 .. W-1) in cycle t gives ``data[k]`` in cycle
+    t + :data:`LINE_READ_LATENCY` (a block RAM's synchronous read and its output register; a pixel is
+    a line-memory word of ``cfg.word_bits``). The "Left" line
     memory (the paper's I_l) serves the fitness module through it.
     """
     return wiring.Signature({
@@ -43,9 +50,9 @@ def lane_read(cfg: Config, lanes: int) -> wiring.Signature:
 def word_read(cfg: Config, lanes: int) -> wiring.Signature:
     """One read port returning ``lanes`` consecutive pixels, seen from the reader.
 
-    ``addr`` = k in one cycle gives pixels ``k * lanes .. k * lanes + lanes - 1`` (``data[r]`` is
-    pixel ``k * lanes + r``) in the next. The "Right" line memory (the paper's I_r) serves the
-    fitness module through it.
+    ``addr`` = k in cycle t gives pixels ``k * lanes .. k * lanes + lanes - 1`` (``data[r]`` is
+    pixel ``k * lanes + r``) in cycle t + :data:`LINE_READ_LATENCY`. The "Right" line memory (the
+    paper's I_r) serves the fitness module through it.
     """
     return wiring.Signature({
         "addr": Out(unsigned(max(1, (cfg.width // lanes - 1).bit_length()))),

@@ -14,7 +14,7 @@ from amaranth.lib.wiring import In, Out
 from golden.config import Config
 from golden.spline import round_table
 
-from .common import citizen_layout, lane_read, strobe, word_read
+from .common import LINE_READ_LATENCY, citizen_layout, lane_read, strobe, word_read
 
 __all__ = ["tagged_citizen_layout", "segment_layout", "total_layout", "supported_lanes", "min_depth",
            "lane_tables", "Fitness"]
@@ -51,23 +51,40 @@ def _is_power_of_two(v: int) -> bool:
     return v > 0 and v & (v - 1) == 0
 
 
-def _stages(cfg: Config, lanes: int) -> dict:
-    """The pipeline stages (name: cycles) the datapath needs, before padding."""
+def _tree_levels(cfg: Config, lanes: int) -> tuple[int, int]:
+    """Adder levels of the block's sum: ``(in the tree stages, in the accumulate stage)``.
+
+    Timing (issue 15): when the penalty is folded into the tree (``w1`` a power of two, no scale
+    stage) and the tree has an odd number of levels, its last level (two operands) is added in the
+    accumulate stage in front of the accumulators, which then has two carry chains in series like
+    every tree stage; this saves the tree stage that would hold that one level (at 20 lanes: 21
+    operands, 5 levels, 2 tree stages instead of 3), the cycle the line memories' read register
+    takes."""
     folded = _is_power_of_two(cfg.w1)  # w1 is a shift: the penalty joins the adder tree
     operands = lanes + (1 if folded else 0)
     levels = (operands - 1).bit_length()
+    spill = 1 if folded and levels % TREE_LEVELS_PER_STAGE == 1 else 0
+    return levels - spill, spill
+
+
+def _stages(cfg: Config, lanes: int) -> dict:
+    """The pipeline stages (name: cycles) the datapath needs, before padding."""
+    folded = _is_power_of_two(cfg.w1)  # w1 is a shift: the penalty joins the adder tree
+    tree_levels, _ = _tree_levels(cfg, lanes)
     return {
         "issue": 1,      # gene pair (the input on acceptance, else the shift register) into registers
         "table": 1,      # D = d_(i+1) - d_i addresses the lane table ROM (timing, issue 15)
         "table_out": 1,  # the ROM's output into fabric registers (timing, issue 15)
         "address": 1,    # Y = x + d(x), clamped to the line, into the Left address registers
-        "memory": 1,     # the line memories' synchronous read
+        "memory": LINE_READ_LATENCY,  # the line memories' synchronous read and its output register
+                                      # (timing, issue 15; rtl.common.LINE_READ_LATENCY)
         "difference": 1,  # I_l(Y) - I_r(x) (SAD: its absolute value; census: the Hamming distance;
                           # census_ssd: the clipped absolute difference and the Hamming distance)
         "square": 1 if cfg.match in ("ssd", "census_ssd") else 0,  # census_ssd: + weight x Hamming
-        "tree": -(-levels // TREE_LEVELS_PER_STAGE),
+        "tree": -(-tree_levels // TREE_LEVELS_PER_STAGE),
         "scale": 0 if folded else 1,  # w1 x E + penalty when w1 is not a power of two
-        "accumulate": 1,  # segment and citizen sums, the threshold decision
+        "accumulate": 1,  # (an odd tree's last level, _tree_levels) segment and citizen sums, the
+                          # threshold decision
     }
 
 
@@ -386,12 +403,14 @@ class Fitness(wiring.Component):
         m.d.sync += self.right.addr.eq(c.block)
         advance()
 
-        # ---- stage 2: the line memories read (their data registers end the stage) -------------
+        # ---- stage 2: the line memories read (LINE_READ_LATENCY cycles: the block RAM and the
+        # register on its read data, inside the memories; their data registers end the stage) ----
         if cfg.couple_weight:  # the coupling joins the block's penalty
             with_couple = Signal(pen_bits)
             m.d.comb += with_couple.eq(pen + couple_term)
             pen = with_couple
-        advance()
+        for _ in range(LINE_READ_LATENCY):
+            advance()
 
         # ---- stage 3: the difference (SAD: its absolute value; census: the codes' Hamming distance;
         # census_ssd: min(|pixel difference|, ssd_clip) and the codes' Hamming distance)
@@ -445,8 +464,10 @@ class Fitness(wiring.Component):
             terms = squared
             advance()
 
-        # ---- adder tree, TREE_LEVELS_PER_STAGE levels per stage ------------------------------
+        # ---- adder tree, TREE_LEVELS_PER_STAGE levels per stage; with an odd number of levels
+        # (the penalty folded in) the last one is left to the accumulate stage (_tree_levels) ----
         folded = stages["scale"] == 0
+        tree_levels, spill = _tree_levels(cfg, lanes)
         if folded:
             shift = cfg.w1.bit_length() - 1
             terms = [(sig if shift == 0 else Cat(Const(0, shift), sig), mx * cfg.w1) for sig, mx in terms]
@@ -454,7 +475,7 @@ class Fitness(wiring.Component):
         level = 0
         for _ in range(stages["tree"]):
             for _ in range(TREE_LEVELS_PER_STAGE):
-                if len(terms) == 1:
+                if level == tree_levels:
                     break
                 nxt = []
                 for j in range(0, len(terms) - 1, 2):
@@ -473,25 +494,36 @@ class Fitness(wiring.Component):
                 regs.append((r, mx))
             terms = regs
             advance()
-        (cost, cost_max), = terms
+        assert len(terms) == 1 + spill, (len(terms), spill)
 
         # ---- w1 x E + penalty when w1 is not a power of two ---------------------------------
         if not folded:
+            (cost, cost_max), = terms
             cost_max = cost_max * cfg.w1 + pen_max
             scaled = Signal(cost_max.bit_length(), name="block_cost", reset_less=True)
             m.d.sync += scaled.eq(cost * cfg.w1 + pen)
-            cost = scaled
+            terms = [(scaled, cost_max)]
             advance()
+        cost_max = sum(mx for _, mx in terms)
         assert cost_max <= lanes * cfg.max_pixel_cost + cfg.max_couple, \
             "block cost bound exceeds the configuration's"
 
-        # ---- padding to the configured depth ------------------------------------------------
+        # ---- padding to the configured depth (the tree's last pair, if any, padded as a pair) ----
         for j in range(stages["pad"]):
-            r = Signal(cost.shape(), name=f"pad{j}", reset_less=True)
-            m.d.sync += r.eq(cost)
-            cost = r
+            regs = []
+            for t, (sig, mx) in enumerate(terms):
+                r = Signal(sig.shape(), name=f"pad{j}" if len(terms) == 1 else f"pad{j}_{t}", reset_less=True)
+                m.d.sync += r.eq(sig)
+                regs.append((r, mx))
+            terms = regs
             advance()
         assert stage == self._depth - 1, (stage, self._depth)
+        if len(terms) == 1:
+            (cost, _), = terms
+        else:  # the tree's last level, in front of the accumulators (_tree_levels)
+            (a, _), (b, _) = terms
+            cost = Signal(max(1, cost_max.bit_length()), name="block_cost")
+            m.d.comb += cost.eq(a + b)
 
         # ---- accumulate: segment cost, total cost and (total - threshold - 1) < 0 -------------
         seg_acc = Signal(cfg.segment_cost_bits, reset_less=True)

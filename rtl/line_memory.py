@@ -15,7 +15,7 @@ from amaranth.lib.wiring import In, Out
 
 from golden.config import Config
 
-from .common import lane_read, strobe, word_read
+from .common import LINE_READ_LATENCY, lane_read, strobe, word_read
 from .smoother import word_layout
 
 __all__ = ["LeftLineMemory", "RightLineMemory"]
@@ -37,6 +37,16 @@ def _equals(value, k: int):
     # Yosys writes ``x == 0`` as ``!x``, which Verilator -Wall flags as a truncating logical NOT of a
     # multi-bit operand; ``~|x`` is the same function and lints clean.
     return ~value.any() if k == 0 else value == k
+
+
+def _registered(m, data, name: str):
+    """``data`` delayed by ``LINE_READ_LATENCY - 1`` registers (no reset): the block RAM's read data
+    ends at a register beside it, before any multiplexer or logic (timing, issue 15)."""
+    for j in range(LINE_READ_LATENCY - 1):
+        q = Signal.like(data, name=f"{name}_q{j}", reset_less=True)
+        m.d.sync += q.eq(data)
+        data = q
+    return data
 
 
 def _mirrored_writes(m, cfg: Config, i, written, lanes: int):
@@ -89,13 +99,15 @@ class LeftLineMemory(wiring.Component):
     pixels beyond the W-th of a line are dropped (never written elsewhere); a shorter line leaves the
     rest of the previous line in place.
 
-    Read side ``r`` (:func:`rtl.common.lane_read`): ``addr[k]`` in one cycle gives ``data[k]`` in the
-    next (latency 1, one read per lane per cycle).
+    Read side ``r`` (:func:`rtl.common.lane_read`): ``addr[k]`` in cycle t gives ``data[k]`` in cycle
+    t + 2 (latency :data:`rtl.common.LINE_READ_LATENCY` = 2: the block RAM's synchronous read, then a
+    register on its read data, so the RAM's clock-to-out ends at a register beside it; timing,
+    issue 15), one read per lane per cycle, fully pipelined.
 
     Read during write (a pixel written in the same cycle): reads are read-first, they return the
     contents before the write (on a Virtex-4 block RAM this holds on both ports because the write
     port is in READ_FIRST mode). In a write cycle the even lanes' ports are lent to the write: the
-    next cycle's ``data[2j]`` is the old pixel at the write address, not at ``addr[2j]``. Odd lanes
+    ``data[2j]`` of that read is the old pixel at the write address, not at ``addr[2j]``. Odd lanes
     read normally. The fitness module reads a line only after ``written``, never during its writes.
 
     Reset: synchronous; forgets the open line (the next line must start with ``first``) and clears
@@ -139,10 +151,12 @@ class LeftLineMemory(wiring.Component):
             wp = mem.write_port()
             ra = mem.read_port()
             m.d.comb += [wp.addr.eq(port_a), wp.data.eq(self.i.payload.pixel), wp.en.eq(we),
-                         ra.addr.eq(port_a), self.r.data[2 * j].eq(ra.data)]
+                         ra.addr.eq(port_a),
+                         self.r.data[2 * j].eq(_registered(m, ra.data, f"copy{j}_a_data"))]
             if 2 * j + 1 < self._lanes:
                 rb = mem.read_port()
-                m.d.comb += [rb.addr.eq(self.r.addr[2 * j + 1]), self.r.data[2 * j + 1].eq(rb.data)]
+                m.d.comb += [rb.addr.eq(self.r.addr[2 * j + 1]),
+                             self.r.data[2 * j + 1].eq(_registered(m, rb.data, f"copy{j}_b_data"))]
         return m
 
 
@@ -155,8 +169,10 @@ class RightLineMemory(wiring.Component):
     Write side ``i`` and ``written``: exactly as :class:`LeftLineMemory` (pixel k at address
     ``W - 1 - k``, i.e. word ``(W - 1 - k) // lanes``, position ``(W - 1 - k) % lanes``).
 
-    Read side ``r`` (:func:`rtl.common.word_read`): ``addr`` = a in one cycle gives pixels
-    ``a * lanes .. a * lanes + lanes - 1`` in the next (latency 1, one word per cycle).
+    Read side ``r`` (:func:`rtl.common.word_read`): ``addr`` = a in cycle t gives pixels
+    ``a * lanes .. a * lanes + lanes - 1`` in cycle t + 2 (latency
+    :data:`rtl.common.LINE_READ_LATENCY`: the synchronous read and a register on the read data, as
+    :class:`LeftLineMemory`), one word per cycle.
 
     Read during write: read-first; a read of the word being written returns the word before the
     write (reliable on Virtex-4 with the write port in READ_FIRST mode).
@@ -199,6 +215,6 @@ class RightLineMemory(wiring.Component):
             wp.data.eq(Cat([self.i.payload.pixel] * lanes)),
             wp.en.eq(we if lane is None else Cat([we & _equals(lane, k) for k in range(lanes)])),
             rp.addr.eq(self.r.addr),
-            self.r.data.eq(rp.data),
+            self.r.data.eq(_registered(m, rp.data, "words_data")),
         ]
         return m

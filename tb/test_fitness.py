@@ -18,14 +18,14 @@ from collections import deque
 
 import numpy as np
 import pytest
-from amaranth.hdl import Module, unsigned
+from amaranth.hdl import Module, Signal, unsigned
 from amaranth.lib import data, memory, stream, wiring
 from amaranth.lib.wiring import In, Out
 
 from common import SIMULATORS, BlockTB, build_dir, env_json, pack, random_gaps, run_block, unpack
 from golden.config import Config, preset
 from golden.fitness import evaluate
-from rtl.common import citizen_layout, strobe
+from rtl.common import LINE_READ_LATENCY, citizen_layout, strobe
 from rtl.fitness import Fitness, min_depth, segment_layout, tagged_citizen_layout, total_layout
 
 # ---- the harness ----------------------------------------------------------------------------
@@ -48,7 +48,8 @@ def word_max(cfg: Config) -> int:
 
 
 class FitnessHarness(wiring.Component):
-    """Fitness with its two line memories (synchronous reads, like block RAMs) and a load port."""
+    """Fitness with its two line memories (synchronous reads with a register on the read data, like
+    :mod:`rtl.line_memory`: ``LINE_READ_LATENCY`` cycles) and a load port."""
 
     def __init__(self, cfg: Config, *, lanes: int, depth: int, tag_bits: int):
         self.fitness = Fitness(cfg, lanes=lanes, depth=depth, tag_bits=tag_bits)
@@ -78,9 +79,16 @@ class FitnessHarness(wiring.Component):
             wp = left.write_port()
             m.d.comb += [wp.addr.eq(self.load.payload.addr * lanes + k),
                          wp.data.eq(self.load.payload.left[k]), wp.en.eq(self.load.valid)]
+        def registered(v):  # the line memories' read-data registers (rtl.common.LINE_READ_LATENCY)
+            for _ in range(LINE_READ_LATENCY - 1):
+                q = Signal.like(v, reset_less=True)
+                m.d.sync += q.eq(v)
+                v = q
+            return v
+
         for k in range(lanes):
             rp = left.read_port()
-            m.d.comb += [rp.addr.eq(fit.left.addr[k]), fit.left.data[k].eq(rp.data)]
+            m.d.comb += [rp.addr.eq(fit.left.addr[k]), fit.left.data[k].eq(registered(rp.data))]
 
         m.submodules.right = right = memory.Memory(shape=data.ArrayLayout(unsigned(cfg.word_bits), lanes),
                                                    depth=cfg.width // lanes, init=[])
@@ -88,7 +96,7 @@ class FitnessHarness(wiring.Component):
         m.d.comb += [wp.addr.eq(self.load.payload.addr), wp.data.eq(self.load.payload.right),
                      wp.en.eq(self.load.valid)]
         rp = right.read_port()
-        m.d.comb += [rp.addr.eq(fit.right.addr), fit.right.data.eq(rp.data)]
+        m.d.comb += [rp.addr.eq(fit.right.addr), fit.right.data.eq(registered(rp.data))]
         return m
 
 
@@ -547,13 +555,13 @@ def test_fitness(sim, case, request):
 def test_minimum_depth():
     """The paper configuration needs 11 cycles at 20 lanes; fewer are refused, more are padded."""
     cfg = Config()
-    assert [min_depth(cfg, k) for k in (20, 10, 5, 4, 2, 1)] == [11, 10, 10, 10, 9, 9]
+    assert [min_depth(cfg, k) for k in (20, 10, 5, 4, 2, 1)] == [11, 11, 10, 10, 10, 9]
     assert Fitness(cfg).depth == 11 and Fitness(cfg).stages["pad"] == 0
     assert Fitness(cfg, depth=12).stages["pad"] == 1
     with pytest.raises(ValueError, match="^depth 10 is too short"):
         Fitness(cfg, depth=10)
     sad = dataclasses.replace(cfg, match="sad", w1=3)
-    assert min_depth(sad, 20) == 11  # no square stage, one w1 x E stage
+    assert min_depth(sad, 20) == 12  # no square stage, one w1 x E stage, the tree's 5 levels in 3
     census = preset("segment", match="census")
     assert min_depth(census, 20) == 10 and Fitness(census).stages["pad"] == 1  # no square stage
     segment = preset("segment")  # census_ssd: the paper's stages, its weighted Hamming in the square

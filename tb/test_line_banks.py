@@ -26,6 +26,7 @@ from amaranth.lib.wiring import In, Out
 
 from common import SIMULATORS, Clocked, env_config, env_json, env_seed, mismatch, pack, run_block, unpack
 from golden.config import Config
+from rtl.common import LINE_READ_LATENCY
 
 try:
     import cocotb
@@ -146,7 +147,8 @@ class BanksBench:
             await FallingEdge(d.clk)
             d.left__addr.value = self.addr_layout.const(addrs).as_bits()
             d.right__addr.value = a
-            await FallingEdge(d.clk)
+            for _ in range(LINE_READ_LATENCY):  # the addresses held until their data arrives
+                await FallingEdge(d.clk)
             await ReadOnly()
             ld = unpack(self.ldata_layout, int(d.left__data.value))
             rd = unpack(self.rdata_layout, int(d.right__data.value))

@@ -7,13 +7,15 @@ Two checkers:
   line, mirrored; with ``match="census_ssd"`` each word the smoothed pixel and its census code);
 * the read scoreboard: every cycle's reads (random addresses, also while a line is being written)
   against a reference memory that applies the block's contract: pixel k of a line at ``W - 1 - k``,
-  1-cycle read-first reads, in a write cycle Left's even lanes return the pixel at the write
-  address, and ``written`` one cycle after the ``last`` pixel.
+  read-first reads with their data ``rtl.common.LINE_READ_LATENCY`` (2) cycles after the address, in
+  a write cycle Left's even lanes return the pixel at the write address, and ``written`` one cycle
+  after the ``last`` pixel.
 """
 
 from __future__ import annotations
 
 import os
+from collections import deque
 
 import numpy as np
 import pytest
@@ -34,6 +36,7 @@ from golden.census import pack as pack_words
 from golden.config import Config
 from golden.frame import matcher_lines
 from golden.smoother import smooth
+from rtl.common import LINE_READ_LATENCY
 from rtl.smoother import word_layout
 
 try:
@@ -66,7 +69,8 @@ class LineMemoryModel:
 
     def step(self, addrs, pixel):
         """One cycle: reads at ``addrs`` and the input ``pixel`` (None when idle); returns the data
-        the next cycle shows and whether ``written`` is high then."""
+        these reads give (``LINE_READ_LATENCY`` cycles later) and whether ``written`` is high in the
+        next cycle."""
         w = self.cfg.width
         waddr = None if pixel is None else self.write_address(pixel)
         if self.kind == "left":
@@ -92,13 +96,15 @@ class LineMemoryModel:
 
 # ---- cocotb side ----------------------------------------------------------------------------
 class _ReadMonitor(Monitor if cocotb else object):
-    """Each cycle: the input pixel and the read addresses of the cycle before, with ``written`` and
-    the read data of this cycle, as ``(valid, pixel, first, last, *addrs, written, *data)``."""
+    """Each cycle: the input pixel and the read addresses of a cycle, with ``written`` of the cycle
+    after it and the read data ``LINE_READ_LATENCY`` cycles after it, as
+    ``(valid, pixel, first, last, *addrs, written, *data)``."""
 
     def __init__(self, bench):
         self.bench = bench
         self.name = "line memory reads"
         self.prev = None
+        self.waiting = deque()  # cycles whose read data is still in the memory's pipeline
         super().__init__()
 
     async def _monitor_recv(self):
@@ -108,9 +114,14 @@ class _ReadMonitor(Monitor if cocotb else object):
             await FallingEdge(dut.clk)
             await ReadOnly()
             if self.prev is not None:
-                self._recv((*self.prev, int(dut.written.value), *b.sample_data()))
+                self.waiting.append((*self.prev, int(dut.written.value)))
+            if len(self.waiting) == LINE_READ_LATENCY:
+                self._recv((*self.waiting.popleft(), *b.sample_data()))
             if int(dut.rst.value) or not b.armed:  # reads are not reset; the line state is
                 self.prev = None
+                while self.waiting:  # the writes of cycles whose reads are still in flight
+                    valid, pixel, first, last, *rest = self.waiting.popleft()
+                    b.model.step(rest[:-1], (pixel, first, last) if valid else None)
                 b.model.reset()
                 continue
             p = unpack(b.layout, int(dut.i__payload.value))
@@ -218,11 +229,12 @@ class LineMemoryTB(BlockTB):
         else:
             reads = [list(range(c * self.lanes, (c + 1) * self.lanes)) for c in range(self.words)]
         out = np.zeros(self.cfg.width, dtype=np.int64)
-        for c in range(len(reads) + 1):
+        lat = LINE_READ_LATENCY
+        for c in range(len(reads) + lat):
             await self.cycle(None, reads[c] if c < len(reads) else None)
-            if c:
+            if c >= lat:
                 await ReadOnly()
-                prev = reads[c - 1]
+                prev = reads[c - lat]
                 if self.kind == "right":
                     out[prev[0] * self.lanes:(prev[0] + 1) * self.lanes] = self.sample_data()
                 else:
@@ -318,6 +330,9 @@ if cocotb:
         await b.cycle(None)
         await ReadOnly()
         assert int(dut.written.value) == 0, "written longer than one cycle"
+        for _ in range(LINE_READ_LATENCY - 1):  # the reads' data
+            await b.cycle(None)
+            await ReadOnly()
         if b.kind == "right":
             want = exp[:b.lanes]
         else:
