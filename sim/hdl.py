@@ -122,11 +122,10 @@ def icarus_source(text: str) -> str:
     (The earlier copy turned each ``always @*`` into ``always_comb``. Icarus 11 makes an
     ``always_comb`` that reads a constant part select sensitive to the whole vector, and on the top
     level those blocks re-triggered each other without end at the first cycle of an engine's OUT
-    step: simulated time stopped. ``always @*`` has no such loop and runs several times faster.)
+    step: simulated time stopped. ``always @*`` has no such loop.)
     The design's own Verilog (what ``seeing-eye verilog`` writes for XST) is unchanged.
     """
-    return _TRIGGER.sub(lambda m: f"{m.group(1)}reg {m.group(2)}= 0;\n{m.group(1)}initial #0 {m.group(2)}= 1'b1;",
-                        text)
+    return _TRIGGER.sub(lambda m: f"{m.group(0)}\n{m.group(1)}initial #0 {m.group(2)}= 1'b1;", text)
 
 
 def tool_env() -> dict:

@@ -119,3 +119,24 @@ def test_concurrent_builds_share_nothing(tmp_path):
     assert not [p for p in MODELS.iterdir() if p.name.startswith(f".{models[0].folder.name}-")]
     run = models[0].run("test_sim_settings", env={"SETTINGS_STEP": 1})
     assert run.tests == 1
+
+
+def test_icarus_source_triggers_every_always_block_at_time_zero():
+    """Icarus's copy keeps ``always @*`` (its ``always_comb`` looped without end on the top level)
+    and gives each of Yosys's time-0 trigger registers an event at ``#0``; other registers and the
+    rest of the text are unchanged."""
+    from sim.hdl import icarus_source
+
+    text = ("module m(input a, output reg y);\n"
+            "  reg \\$auto$verilog_backend.cc:2542:dump_module$1  = 0;\n"
+            "  reg [3:0] count = 4'h0;\n"
+            "  always @* begin\n"
+            "    if (\\$auto$verilog_backend.cc:2542:dump_module$1 ) begin end\n"
+            "    y = a;\n"
+            "  end\n"
+            "endmodule\n")
+    out = icarus_source(text)
+    assert "always_comb" not in out and out.count("always @* begin") == 1
+    assert "  initial #0 \\$auto$verilog_backend.cc:2542:dump_module$1 = 1'b1;\n" in out
+    assert "reg [3:0] count = 4'h0;" in out and out.count("initial") == 1
+    assert out.replace("  initial #0 \\$auto$verilog_backend.cc:2542:dump_module$1 = 1'b1;\n", "") == text
