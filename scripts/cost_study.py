@@ -112,7 +112,8 @@ def describe(t: dict) -> str:
         nb = sum(1 for dy in range(-t["cy"], t["cy"] + 1, t["csy"])
                  for dx in range(-t["cr"], t["cr"] + 1, t["csx"]) if dx or dy)
         sparse = f", every {t['csx']}x{t['csy']}" if t["csx"] > 1 or t["csy"] > 1 else ""
-        parts.append(f"{t['cen']} x 2-D census Hamming ({2 * t['cr'] + 1}x{2 * t['cy'] + 1}{sparse}, {nb} bits)")
+        window = f"{2 * t['cr'] + 1}x{2 * t['cy'] + 1}"
+        parts.append(f"{t['cen']} x 2-D census Hamming ({window}{sparse}, {nb} bits)")
     elif t["cen"]:
         parts.append(f"{t['cen']} x census Hamming ({2 * t['cr']} bits)")
     text = " + ".join(parts)
