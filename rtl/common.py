@@ -2,19 +2,30 @@
 
 from __future__ import annotations
 
-from amaranth.hdl import signed, unsigned
+from amaranth.hdl import Signal, signed, unsigned
 from amaranth.lib import data, wiring
 from amaranth.lib.wiring import In, Out
 
 from golden.config import Config
 
-__all__ = ["LINE_READ_LATENCY", "citizen_layout", "strobe", "lane_read", "word_read"]
+__all__ = ["LINE_READ_LATENCY", "read_register", "citizen_layout", "strobe", "lane_read", "word_read"]
 
 #: Cycles from a line-memory read address to its data (:func:`lane_read`, :func:`word_read`): the
 #: block RAM's synchronous read and a register on its output (timing, issue 15: the DP16KD's read data
 #: without a register, 4.3 ns clock-to-out, then a long route and the line-pair multiplexer into the
 #: census popcount, was the segment board's critical path). The fitness module's ``memory`` stage.
 LINE_READ_LATENCY = 2
+
+
+def read_register(m, data, name: str):
+    """``data`` (a block RAM's read data) delayed by ``LINE_READ_LATENCY - 1`` registers without reset,
+    so that the RAM's clock-to-out ends at a register beside it, before any multiplexer or logic;
+    the line memories' read ports, and the test harnesses that stand in for them."""
+    for j in range(LINE_READ_LATENCY - 1):
+        q = Signal.like(data, name=f"{name}_q{j}", reset_less=True)
+        m.d.sync += q.eq(data)
+        data = q
+    return data
 
 
 def citizen_layout(cfg: Config) -> data.ArrayLayout:

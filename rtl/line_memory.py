@@ -15,7 +15,7 @@ from amaranth.lib.wiring import In, Out
 
 from golden.config import Config
 
-from .common import LINE_READ_LATENCY, lane_read, strobe, word_read
+from .common import lane_read, read_register, strobe, word_read
 from .smoother import word_layout
 
 __all__ = ["LeftLineMemory", "RightLineMemory"]
@@ -37,16 +37,6 @@ def _equals(value, k: int):
     # Yosys writes ``x == 0`` as ``!x``, which Verilator -Wall flags as a truncating logical NOT of a
     # multi-bit operand; ``~|x`` is the same function and lints clean.
     return ~value.any() if k == 0 else value == k
-
-
-def _registered(m, data, name: str):
-    """``data`` delayed by ``LINE_READ_LATENCY - 1`` registers (no reset): the block RAM's read data
-    ends at a register beside it, before any multiplexer or logic (timing, issue 15)."""
-    for j in range(LINE_READ_LATENCY - 1):
-        q = Signal.like(data, name=f"{name}_q{j}", reset_less=True)
-        m.d.sync += q.eq(data)
-        data = q
-    return data
 
 
 def _mirrored_writes(m, cfg: Config, i, written, lanes: int):
@@ -152,11 +142,11 @@ class LeftLineMemory(wiring.Component):
             ra = mem.read_port()
             m.d.comb += [wp.addr.eq(port_a), wp.data.eq(self.i.payload.pixel), wp.en.eq(we),
                          ra.addr.eq(port_a),
-                         self.r.data[2 * j].eq(_registered(m, ra.data, f"copy{j}_a_data"))]
+                         self.r.data[2 * j].eq(read_register(m, ra.data, f"copy{j}_a_data"))]
             if 2 * j + 1 < self._lanes:
                 rb = mem.read_port()
                 m.d.comb += [rb.addr.eq(self.r.addr[2 * j + 1]),
-                             self.r.data[2 * j + 1].eq(_registered(m, rb.data, f"copy{j}_b_data"))]
+                             self.r.data[2 * j + 1].eq(read_register(m, rb.data, f"copy{j}_b_data"))]
         return m
 
 
@@ -215,6 +205,6 @@ class RightLineMemory(wiring.Component):
             wp.data.eq(Cat([self.i.payload.pixel] * lanes)),
             wp.en.eq(we if lane is None else Cat([we & _equals(lane, k) for k in range(lanes)])),
             rp.addr.eq(self.r.addr),
-            self.r.data.eq(_registered(m, rp.data, "words_data")),
+            self.r.data.eq(read_register(m, rp.data, "words_data")),
         ]
         return m

@@ -18,14 +18,14 @@ from collections import deque
 
 import numpy as np
 import pytest
-from amaranth.hdl import Module, Signal, unsigned
+from amaranth.hdl import Module, unsigned
 from amaranth.lib import data, memory, stream, wiring
 from amaranth.lib.wiring import In, Out
 
 from common import SIMULATORS, BlockTB, build_dir, env_json, pack, random_gaps, run_block, unpack
 from golden.config import Config, preset
 from golden.fitness import evaluate
-from rtl.common import LINE_READ_LATENCY, citizen_layout, strobe
+from rtl.common import citizen_layout, read_register, strobe
 from rtl.fitness import Fitness, min_depth, segment_layout, tagged_citizen_layout, total_layout
 
 # ---- the harness ----------------------------------------------------------------------------
@@ -79,16 +79,10 @@ class FitnessHarness(wiring.Component):
             wp = left.write_port()
             m.d.comb += [wp.addr.eq(self.load.payload.addr * lanes + k),
                          wp.data.eq(self.load.payload.left[k]), wp.en.eq(self.load.valid)]
-        def registered(v):  # the line memories' read-data registers (rtl.common.LINE_READ_LATENCY)
-            for _ in range(LINE_READ_LATENCY - 1):
-                q = Signal.like(v, reset_less=True)
-                m.d.sync += q.eq(v)
-                v = q
-            return v
-
         for k in range(lanes):
             rp = left.read_port()
-            m.d.comb += [rp.addr.eq(fit.left.addr[k]), fit.left.data[k].eq(registered(rp.data))]
+            m.d.comb += [rp.addr.eq(fit.left.addr[k]),
+                         fit.left.data[k].eq(read_register(m, rp.data, f"left{k}_data"))]
 
         m.submodules.right = right = memory.Memory(shape=data.ArrayLayout(unsigned(cfg.word_bits), lanes),
                                                    depth=cfg.width // lanes, init=[])
@@ -96,7 +90,7 @@ class FitnessHarness(wiring.Component):
         m.d.comb += [wp.addr.eq(self.load.payload.addr), wp.data.eq(self.load.payload.right),
                      wp.en.eq(self.load.valid)]
         rp = right.read_port()
-        m.d.comb += [rp.addr.eq(fit.right.addr), fit.right.data.eq(registered(rp.data))]
+        m.d.comb += [rp.addr.eq(fit.right.addr), fit.right.data.eq(read_register(m, rp.data, "right_data"))]
         return m
 
 
