@@ -103,7 +103,7 @@ def run_synth(args) -> int:
         return 1
     pct = rep["percent"]
     print(f"seeing-eye synth: {rep['design']} (mode {rep['mode']}) on the {rep['device'].upper()}: "
-          + ", ".join(f"{k} {rep[k]} ({'-' if pct[k] is None else f'{pct[k]:.1f}'} %)"
+          + ", ".join(f"{k} {rep[k]} ({'-' if pct[k] is None else f'{pct[k]:.2f}'} %)"
                       for k in ("LUT4", "FF", "RAMB16", "DSP48", "MUXF"))
           + (f"; {rep['IO']} of {rep['capacity']['IO']} user I/Os" if "IO" in pct else "")
           + f"; logic levels {rep['logic_levels']} ({rep['lut_levels']} LUT, carry chain "
