@@ -15,6 +15,7 @@ from .signals import BROKEN_PIPE, INTERRUPTED, end_startup, guard_startup, silen
 _previous_sigint = guard_startup()
 
 import argparse  # noqa: E402
+import signal  # noqa: E402
 import sys  # noqa: E402
 from importlib import metadata  # noqa: E402
 
@@ -24,7 +25,7 @@ from .errors import USER_ERRORS  # noqa: E402
 
 end_startup(_previous_sigint)
 
-__all__ = ["COMMANDS", "build_parser", "main"]
+__all__ = ["COMMANDS", "build_parser", "entry", "main"]
 
 #: Subcommand modules, in the order ``seeing-eye --help`` lists them (design adds verilog, ise, synth).
 COMMANDS = (match, sim, warn, rectify, config, design)
@@ -79,5 +80,21 @@ def main(argv=None) -> int:
         return BROKEN_PIPE
 
 
+def entry() -> int:
+    """The ``seeing-eye`` console script: :func:`main`, then Ctrl-C is ignored for the rest of the exit.
+
+    A SIGINT that arrives after the command has ended (its output written) would otherwise meet the
+    interpreter's finalisation, which puts the default handler back: the process would die of the
+    signal (status -2) instead of reporting the finished command's status."""
+    status = INTERRUPTED
+    try:
+        status = main()
+    except KeyboardInterrupt:  # in the instant after main returned: its work is done
+        pass
+    finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    return status
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(entry())

@@ -110,6 +110,15 @@ def test_ctrl_c_during_start_up_prints_no_traceback():
     assert INTERRUPTED in codes, "no interrupt arrived during start-up; the test proved nothing"
 
 
+def test_ctrl_c_after_the_command_ended_keeps_its_status():
+    """A SIGINT once the command has returned (output written, the interpreter exiting) is ignored:
+    the process reports the command's status, not death by the signal (-2) or a traceback."""
+    code = ("import os, signal, cli; cli.main = lambda: 0; status = cli.entry(); "
+            "os.kill(os.getpid(), signal.SIGINT); raise SystemExit(status)")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=QUIET, timeout=120)
+    assert (res.returncode, res.stderr) == (0, "")
+
+
 def test_sigterm_leaves_no_staging_folder(tmp_path):
     out = tmp_path / "out"
     out.mkdir()
