@@ -7,6 +7,7 @@ one and the cache is exercised, not just found full.
 
 from __future__ import annotations
 
+import fnmatch
 import os
 import sys
 import threading
@@ -14,7 +15,7 @@ import uuid
 
 import pytest
 
-from sim.hdl import MODEL_DONE, MODELS, RUNS, SimSettings, build, model_key, run_cocotb
+from sim.hdl import MODEL_DONE, MODELS, RUNS, SimSettings, build, model_key, run_cocotb, tool_env
 
 try:
     import cocotb
@@ -140,3 +141,12 @@ def test_icarus_source_triggers_every_always_block_at_time_zero():
     assert "  initial #0 \\$auto$verilog_backend.cc:2542:dump_module$1 = 1'b1;\n" in out
     assert "reg [3:0] count = 4'h0;" in out and out.count("initial") == 1
     assert out.replace("  initial #0 \\$auto$verilog_backend.cc:2542:dump_module$1 = 1'b1;\n", "") == text
+
+
+def test_cocotb_rewrites_the_asserts_of_the_test_modules_only():
+    """cocotb's default rewrites every imported module (seconds of CPU per simulation without cached
+    byte code); the simulators get a pattern that keeps the testbench modules' assert messages."""
+    patterns = tool_env()["COCOTB_REWRITE_ASSERTION_FILES"].split()
+    rewritten = {n for n in ("test_line_engine.py", "cosim_test.py", "colorconv.py", "ga.py", "hdl.py")
+                 if any(fnmatch.fnmatch(n, p) for p in patterns)}
+    assert rewritten == {"test_line_engine.py", "cosim_test.py"}
