@@ -51,14 +51,15 @@ BLOCKS = [
 ]
 
 
-@pytest.mark.parametrize("sim", SIMULATORS)
 @pytest.mark.parametrize("name,make", BLOCKS, ids=[name for name, _ in BLOCKS])
-def test_lint(name, make, sim):
-    path = write_verilog(make(Config()), name, BUILD / "lint" / sim / name)
-    res = lint(path, name, sim)
-    out = (res.stdout + res.stderr).strip()
-    assert res.returncode == 0, out
-    assert out == "", out
+def test_lint(name, make):
+    """One elaboration of the block (seconds for the Top and the board), linted by both front ends."""
+    path = write_verilog(make(Config()), name, BUILD / "lint" / name)
+    for sim in SIMULATORS:
+        res = lint(path, name, sim)
+        out = (res.stdout + res.stderr).strip()
+        assert res.returncode == 0, f"{sim}: {out}"
+        assert out == "", f"{sim}: {out}"
 
 
 @pytest.mark.parametrize("sim", SIMULATORS)

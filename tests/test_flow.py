@@ -71,14 +71,30 @@ def test_verilog_writes_every_block_and_a_manifest(sources):
         assert re.search(rf"^module {f['top']}\(", data.decode(), re.M), f["file"]
 
 
-def test_verilog_is_byte_identical_from_another_process(sources, tmp_path):
+#: The blocks that hold every other: the board (Top, engine, every block of the paper) and the
+#: vibrator driver, which is outside it. The slow suite regenerates every file.
+ALL_LOGIC = ["board", "haptic"]
+
+
+@pytest.mark.parametrize("blocks", [ALL_LOGIC, pytest.param(None, marks=pytest.mark.slow, id="every-file")],
+                         ids=["board-haptic", "every-file"])
+def test_verilog_is_byte_identical_from_another_process(sources, tmp_path, blocks):
     """A second run in a fresh interpreter with another hash seed (set and dict orders of names)."""
     env = dict(os.environ, PYTHONHASHSEED="12345")
-    res = subprocess.run([sys.executable, "-m", "cli", "verilog", "--out", str(tmp_path / "v")],
-                         cwd=ROOT, env=env, capture_output=True, text=True)
+    if blocks is None:
+        cmd = ["-m", "cli", "verilog", "--out", str(tmp_path / "v")]
+    else:  # the same writer as the command, for the files that hold all the logic
+        (tmp_path / "v").mkdir()
+        cmd = ["-c", "import sys; from pathlib import Path; from golden.config import preset; "
+                     "from sim.flow import write_sources; "
+                     f"write_sources(preset('paper'), Path(sys.argv[1]), names={blocks!r})", str(tmp_path / "v")]
+    res = subprocess.run([sys.executable, *cmd], cwd=ROOT, env=env, capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
-    a = sorted(p.name for p in sources.iterdir())
-    assert sorted(p.name for p in (tmp_path / "v").iterdir()) == a
+    a = sorted(p.name for p in (tmp_path / "v").iterdir() if p.suffix == ".v")
+    if blocks is None:
+        assert a == sorted(p.name for p in sources.glob("*.v"))
+    else:
+        assert a == sorted(flow.module_name(b) + ".v" for b in blocks)
     differ = [n for n in a if (sources / n).read_bytes() != (tmp_path / "v" / n).read_bytes()]
     assert not differ, f"not deterministic: {differ}"
 
