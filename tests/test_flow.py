@@ -85,9 +85,10 @@ def test_verilog_is_byte_identical_from_another_process(sources, tmp_path, block
         cmd = ["-m", "cli", "verilog", "--out", str(tmp_path / "v")]
     else:  # the same writer as the command, for the files that hold all the logic
         (tmp_path / "v").mkdir()
-        cmd = ["-c", "import sys; from pathlib import Path; from golden.config import preset; "
-                     "from sim.flow import write_sources; "
-                     f"write_sources(preset('paper'), Path(sys.argv[1]), names={blocks!r})", str(tmp_path / "v")]
+        code = ("import sys; from pathlib import Path; from golden.config import preset; "
+                "from sim.flow import write_sources; "
+                f"write_sources(preset('paper'), Path(sys.argv[1]), names={blocks!r})")
+        cmd = ["-c", code, str(tmp_path / "v")]
     res = subprocess.run([sys.executable, *cmd], cwd=ROOT, env=env, capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
     a = sorted(p.name for p in (tmp_path / "v").iterdir() if p.suffix == ".v")
