@@ -29,7 +29,7 @@ SYNTH_OPTS ?=
 # The configuration options every command takes: MODE=, CONFIG=FILE.toml and SET="key=value key=value".
 CFG_ARGS = $(if $(MODE),--mode $(MODE)) $(if $(CONFIG),--config "$(CONFIG)") $(foreach s,$(SET),--set $(s))
 
-.PHONY: install test test-all test-pnr lint evaluate throughput demo sim sim-icarus soak warn-soak bench-warner verilog ise synth pnr config clean
+.PHONY: install test test-all test-pnr prove lint evaluate throughput demo sim sim-icarus soak warn-soak bench-warner verilog ise synth pnr config clean
 
 install: $(STAMP)
 
@@ -50,6 +50,11 @@ test-pnr: $(STAMP)
 # Every test, including the slow ones (20-line engines and a paper line on Icarus, ~30 min).
 test-all: $(STAMP)
 	$(BIN)/pytest -n $(JOBS)
+
+# Every SymbiYosys proof (tests/test_formal.py, tests/test_formal_bound.py), the slow configurations
+# of the line bound included (bounded liveness of a line on the whole engine; minutes, one core).
+prove: $(STAMP)
+	$(BIN)/pytest -p no:xdist -s tests/test_formal.py tests/test_formal_bound.py $(PYTEST_ARGS)
 
 lint: $(STAMP)
 	$(BIN)/ruff check golden accuracy warner cli rig rtl sim tb tests scripts
