@@ -11,8 +11,8 @@ What is proved
     from :mod:`golden.cycles`, never copied. So ``done`` comes within the bound or the check fails.
     Bounded model checking (``mode bmc``, Yices 2 through yosys-smtbmc) explores every input
     sequence from reset to a depth of the bound plus :data:`SLACK` cycles, which holds the whole of
-    any line started in the first :data:`SLACK` - 1 cycles; :func:`test_a_second_line_is_bounded_too`
-    runs two lines back to back.
+    any line started in the first :data:`SLACK` cycles; :func:`test_a_second_line_is_bounded_too`
+    runs two lines back to back, the second from whatever state the first left.
 
 What is free (chosen by the solver, any value in any cycle)
     * the pixels: the line memories start with arbitrary contents (their initial values are removed
@@ -121,8 +121,9 @@ class LineBound(Elaboratable):
     can stop early)."""
 
     def __init__(self, cfg: Config, bound: int | None = None, least: int | None = None,
-                 claim: str | None = None):
+                 claim: str | None = None, seeded: bool = False):
         self.cfg = cfg
+        self.seeded = seeded  # every line is started with seeded high
         self.bound = line_cycle_bound(cfg) if bound is None else bound
         self.least = least
         self.claim = claim
@@ -149,6 +150,8 @@ class LineBound(Elaboratable):
             e.rnd.valid.eq(1),  # the host keeps the random FIFO from running empty
             Assume(~e.busy | ~e.left_pixels.valid), Assume(~e.busy | ~e.right_pixels.valid),
         ]
+        if self.seeded:
+            m.d.comb += Assume(~e.start | e.seeded)
         if self.claim == "seed_zero":  # false if the seed is free
             m.d.comb += Assert(e.best.as_value() == 0)
         elif self.claim == "pixels_zero":
@@ -236,6 +239,23 @@ def test_a_cap_one_lower_is_refuted(tmp_path):
     lower = line_cycle_bound(proof_config(**{**STALL, "generations": STALL["generations"] - 1}))
     res, _ = prove_bound(tmp_path, LineBound(cfg, bound=lower), "cap", depth=line_cycle_bound(cfg) + SLACK)
     assert res.returncode != 0 and "FAIL" in res.stdout, res.stdout[-3000:]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("cut", [0, 1])
+def test_a_seeded_line_has_the_seeded_bound(tmp_path, cut):
+    """The cycle model's seeded branch: a line started with ``seeded`` (mutant 0 of generations 0
+    and 1 is the block match, no genes to step) ends within ``line_cycles(cfg, G, seeded=True)``,
+    and one cycle less is refuted."""
+    cfg = proof_config(**STALL)
+    bound = line_cycles(cfg, cfg.generations, True)
+    assert bound < line_cycle_bound(cfg)
+    res, _ = prove_bound(tmp_path, LineBound(cfg, bound=bound - cut, seeded=True), f"seeded{cut}",
+                         depth=bound + SLACK)
+    if cut:
+        assert res.returncode != 0 and "FAIL" in res.stdout, res.stdout[-3000:]
+    else:
+        assert res.returncode == 0 and "PASS" in res.stdout, res.stdout[-3000:]
 
 
 @pytest.mark.slow
