@@ -4,6 +4,8 @@ FIFO never overflows or underflows; the gene bank's addresses stay in range.
 k-induction over any sequence of condition inputs and resets: the property holds after reset and
 is preserved by every transition of :data:`golden.control.TRANSITIONS`, whatever the datapath does.
 A deliberately broken property must produce a counterexample, so the proof can fail.
+The bounded liveness of a line (its cycle bound, on the whole line engine) is in
+``tests/test_formal_bound.py``.
 """
 
 from __future__ import annotations
