@@ -31,13 +31,16 @@ What is assumed
     * The FIFO is :data:`PROOF_FIFO_DEPTH` bytes deep, not 8192 (the same generic RTL; its depth
       enters neither the timing, while the FIFO does not run empty, nor the bound).
     * ``banks=1`` and no ``out_hold`` (the Top's output turns and back-pressure delay a line by
-      design; the bound is the engine's own).
+      design; the bound is the engine's own); :func:`test_the_tops_engine_is_bounded_too` proves the
+      Top's engine (two line-memory pairs, written while a line is matched; camera order;
+      ``out_hold`` held low) in the smallest configuration.
 
 Configurations (:data:`CONFIGS`): narrow lines (4 to 8 pixels), 2 to 4 genes, 1 or 2 lanes, a few
 disparity levels (sweep step 1 or 2), 2 to 4 citizens, 1 to 3 generations, the minimum fitness
 depth or more, seeded or not, the stall stop and the cost threshold stop on or off, and the SAD,
 SSD and census_ssd (with coupling) costs on 2-bit pixels, so that every parameter of the bound
-varies. The default suite proves the small ones (``fast``); ``make prove`` proves all of them
+varies. The default suite proves the small ones (marked ``True``), refutes the first one's bound
+minus one and runs the freedom checks and the Top's engine; ``make prove`` runs every test here
 (measured times in README, section Reliability).
 
 The proof can fail: with the bound minus one, the same check gives a counterexample (the solver
@@ -121,13 +124,17 @@ class LineBound(Elaboratable):
     can stop early)."""
 
     def __init__(self, cfg: Config, bound: int | None = None, least: int | None = None,
-                 claim: str | None = None, seeded: bool = False):
+                 claim: str | None = None, seeded: bool = False, top_engine: bool = False):
         self.cfg = cfg
+        self.top_engine = top_engine
         self.seeded = seeded  # every line is started with seeded high
         self.bound = line_cycle_bound(cfg) if bound is None else bound
         self.least = least
         self.claim = claim
-        self.engine = LineEngine(cfg)
+        # the Top's engines (rtl/top.py): two line-memory pairs, camera order, the output turns (held
+        # open here: out_hold low, the Top's output free and its FIFO with room)
+        self.engine = (LineEngine(cfg, banks=2, camera_order=True, out_hold=True) if top_engine
+                       else LineEngine(cfg))
 
     def ports(self):
         e = self.engine
@@ -148,8 +155,11 @@ class LineBound(Elaboratable):
         m.d.comb += [
             Assume(~ResetSignal()),
             e.rnd.valid.eq(1),  # the host keeps the random FIFO from running empty
-            Assume(~e.busy | ~e.left_pixels.valid), Assume(~e.busy | ~e.right_pixels.valid),
         ]
+        if self.top_engine:  # the next line may be written while one is matched
+            m.d.comb += e.out_hold.eq(0)
+        else:  # banks=1: no writes while busy
+            m.d.comb += [Assume(~e.busy | ~e.left_pixels.valid), Assume(~e.busy | ~e.right_pixels.valid)]
         if self.seeded:
             m.d.comb += Assume(~e.start | e.seeded)
         if self.claim == "seed_zero":  # false if the seed is free
@@ -171,7 +181,7 @@ class LineBound(Elaboratable):
 #: register is anonymous in the netlist; after prep it is merged into the engine's ``best`` port,
 #: which then carries its initial value (test_the_seed_and_the_pixels_are_free checks the effect).
 SCRIPT = """read_rtlil {name}.il
-delete top.engine.lmem0/t:$meminit_v2 top.engine.rmem0/t:$meminit_v2 top.engine.bank/t:$meminit_v2
+delete top.engine.lmem*/t:$meminit_v2 top.engine.rmem*/t:$meminit_v2 top.engine.bank/t:$meminit_v2
 prep -top top
 setattr -unset init top.engine/w:best
 flatten
@@ -233,6 +243,7 @@ def test_the_bound_minus_one_is_refuted(tmp_path, name):
     assert res.returncode != 0 and "FAIL" in res.stdout, res.stdout[-3000:]
 
 
+@pytest.mark.slow
 def test_a_cap_one_lower_is_refuted(tmp_path):
     """The bound of one generation less is exceeded by a line that runs them all."""
     cfg = proof_config(**STALL)
@@ -266,6 +277,14 @@ def test_free_data_reaches_an_early_stop(tmp_path):
     full = min(line_cycles(cfg, cfg.generations, s) for s in (False, True))
     res, _ = prove_bound(tmp_path, LineBound(cfg, least=full), "early", depth=full + SLACK)
     assert res.returncode != 0 and "FAIL" in res.stdout, res.stdout[-3000:]
+
+
+def test_the_tops_engine_is_bounded_too(tmp_path):
+    """The engine as the Top builds it (two line-memory pairs written while a line is matched,
+    camera order, ``out_hold`` held low): the same bound, in the smallest configuration."""
+    cfg = proof_config(**CONFIGS["w4_l2_p3_g1"][0])
+    res, _ = prove_bound(tmp_path, LineBound(cfg, top_engine=True), "top_engine")
+    assert res.returncode == 0 and "PASS" in res.stdout, res.stdout[-3000:]
 
 
 @pytest.mark.parametrize("claim", ["seed_zero", "pixels_zero"])
