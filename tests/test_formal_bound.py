@@ -35,11 +35,11 @@ What is assumed
       Top's engine (two line-memory pairs, written while a line is matched; camera order;
       ``out_hold`` held low) in the smallest configuration.
 
-Configurations (:data:`CONFIGS`): narrow lines (4 to 8 pixels), 2 to 4 genes, 1 or 2 lanes, a few
-disparity levels (sweep step 1 or 2), 2 to 4 citizens, 1 to 3 generations, the minimum fitness
-depth or more, seeded or not, the stall stop and the cost threshold stop on or off, and the SAD,
-SSD and census_ssd (with coupling) costs on 2-bit pixels, so that every parameter of the bound
-varies. The default suite proves the small ones (marked ``True``), refutes the first one's bound
+Configurations (:data:`CONFIGS`): narrow lines (4 to 16 pixels), 2 to 5 genes, 1, 2 or 4 lanes,
+2 to 8 disparity levels (sweep step 1 or 2), 2 to 4 citizens, 1 to 3 generations, the minimum
+fitness depth or more, seeded or not, the stall stop and the cost threshold stop on or off, and the
+SAD, SSD and census_ssd (with coupling) costs on 2-bit (one: 4-bit) pixels, so that every parameter
+of the bound varies. The default suite proves the small ones (marked ``True``), refutes the first one's bound
 minus one and runs the freedom checks and the Top's engine; ``make prove`` runs every test here
 (measured times in README, section Reliability).
 
@@ -90,6 +90,12 @@ CONFIGS = {
     "w8_l2_p3_g3_census": (dict(width=8, lanes=2, population=3, generations=3, seed_prev_line=True,
                                 stall_generations=2, match="census_ssd", census_weight=2, ssd_clip=2,
                                 couple_weight=1, couple_cap=2), False),
+    # 16 pixels, 4 genes, 4 lanes (II 4), 4-bit pixels, 8 levels, 4 citizens, 2 generations, seeded,
+    # stall stop after 1, census_ssd coupled: the largest measured (README)
+    "w16_l4_p4_g2_census": (dict(width=16, spacing=4, lanes=4, pixel_bits=4, gene_bits=5, disp_max=7,
+                                 population=4, generations=2, seed_prev_line=True, stall_generations=1,
+                                 match="census_ssd", census_weight=4, ssd_clip=6, couple_weight=2,
+                                 couple_cap=8), False),
     # 5 genes (a two-stage sum tree), 2 lanes (II 5), levels 1..2, 2 citizens, 1 generation
     "w10_l2_p2_g1_t2": (dict(width=10, lanes=2, disp_min=1, disp_max=2, population=2, generations=1),
                         True),
