@@ -27,7 +27,8 @@ What is assumed
     * The random FIFO never runs empty: the host offers a byte in every cycle (``rnd.valid`` high),
       the cycle model's own assumption (``golden/cycles.py``: the host model and the co-simulation
       write one byte per cycle). A missing byte stalls the engine, which the bound does not cover.
-    * No reset during the line (reset mid-line is tested by ``tb/test_faults.py``, not here).
+    * No reset during the line (reset mid-line is simulated: ``check_reset_mid_line`` in
+      ``tb/test_line_engine.py`` and ``tb/test_random_init.py``).
     * The FIFO is :data:`PROOF_FIFO_DEPTH` bytes deep, not 8192 (the same generic RTL; its depth
       enters neither the timing, while the FIFO does not run empty, nor the bound).
     * ``banks=1`` and no ``out_hold`` (the Top's output turns and back-pressure delay a line by
@@ -39,14 +40,17 @@ Configurations (:data:`CONFIGS`): narrow lines (4 to 16 pixels), 2 to 5 genes, 1
 2 to 8 disparity levels (sweep step 1 or 2), 2 to 4 citizens, 1 to 3 generations, the minimum
 fitness depth or more, seeded or not, the stall stop and the cost threshold stop on or off, and the
 SAD, SSD and census_ssd (with coupling) costs on 2-bit (one: 4-bit) pixels, so that every parameter
-of the bound varies. The default suite proves the small ones (marked ``True``), refutes the first one's bound
-minus one and runs the freedom checks and the Top's engine; ``make prove`` runs every test here
-(measured times in README, section Reliability).
+of the bound varies. The default suite proves the small ones (marked ``True``), refutes the first
+one's bound minus one and runs the freedom checks and the Top's engine; ``make prove`` runs every
+test here (measured times in README, section Reliability).
 
 The proof can fail: with the bound minus one, the same check gives a counterexample (the solver
-finds data, seed and random bytes for a line that takes the whole bound), and in a configuration
-with the stall stop, the claim that a line always runs every generation is refuted (the free data
-really reaches the early stop). The paper's GA is not covered: the cycle model has no bound for it.
+finds data, seed and random bytes for a line that takes the whole bound), and so does a cap one
+generation lower; a seeded line is proved within the cycle model's seeded count and refuted one
+below it; in a configuration with the stall stop, the claim that a line always runs every
+generation is refuted (the free data really reaches the early stop); claims that hold only for a
+zero seed or zero pixels are refuted (the inputs are free). The paper's GA is not covered: the
+cycle model has no bound for it.
 """
 
 from __future__ import annotations
