@@ -79,6 +79,10 @@ class LeftLineMemory(wiring.Component):
 
     Built from ``ceil(lanes / 2)`` copies of a W x ``word_bits`` dual-port block RAM; every pixel is
     written into every copy. Port A of copy j serves read lane 2j and the writes, port B lane 2j + 1.
+    Port B is declared transparent to the write (a block RAM's read across a write on the other port
+    is not reliable, and a read-first port B made Yosys build each copy from two ECP5 DP16KD); when it
+    reads the address being written, its data is replaced by port A's (the old word there), so it
+    reads first as below, and each copy is one block RAM (on the ECP5 one DP16KD).
 
     Write side ``i``: the smoother's output, or the census block's (:func:`rtl.smoother.word_layout`:
     ``cfg.word_bits`` a pixel, :attr:`golden.config.Config.word_bits`; valid-strobed, no
@@ -144,9 +148,20 @@ class LeftLineMemory(wiring.Component):
                          ra.addr.eq(port_a),
                          self.r.data[2 * j].eq(read_register(m, ra.data, f"copy{j}_a_data"))]
             if 2 * j + 1 < self._lanes:
-                rb = mem.read_port()
+                # Port B reads across the write on port A. A block RAM's port B does not reliably
+                # return the old word when port A writes the same address (the ECP5 DP16KD has no
+                # cross-port read-first), and a read-first port B makes Yosys emulate it with a
+                # second block RAM per copy (timing/fit, issue 15: the paper board needed 210
+                # DP16KD of 208). So port B is declared transparent (what the RAM gives on a
+                # collision does not matter), and on a collision its data is replaced by port A's,
+                # which in a write cycle is the old word at the write address: read-first, as before.
+                rb = mem.read_port(transparent_for=(wp,))
+                hit = Signal(name=f"copy{j}_b_hit")
+                m.d.sync += hit.eq(we & (self.r.addr[2 * j + 1] == waddr))
+                b_data = Signal.like(rb.data, name=f"copy{j}_b_old")
                 m.d.comb += [rb.addr.eq(self.r.addr[2 * j + 1]),
-                             self.r.data[2 * j + 1].eq(read_register(m, rb.data, f"copy{j}_b_data"))]
+                             b_data.eq(Mux(hit, ra.data, rb.data)),
+                             self.r.data[2 * j + 1].eq(read_register(m, b_data, f"copy{j}_b_data"))]
         return m
 
 
