@@ -26,9 +26,14 @@ def draw_signature(shape) -> wiring.Signature:
     return wiring.Signature({"valid": Out(1), "value": Out(shape), "take": In(1)})
 
 
+def _register_sizes(cfg: Config) -> tuple:
+    """How many values each register takes: 256, 100, n_genes, population."""
+    return (1 << BYTE_BITS, 100, cfg.n_genes, cfg.population)
+
+
 def register_shapes(cfg: Config) -> tuple:
     """Shapes of the four registers' values: 0..255, 0..99, 0..n_genes-1, 0..population-1."""
-    return tuple(Shape.cast(range(k)) for k in (1 << BYTE_BITS, 100, cfg.n_genes, cfg.population))
+    return tuple(Shape.cast(range(k)) for k in _register_sizes(cfg))
 
 
 def _equals(value, k: int):
@@ -50,7 +55,9 @@ class RandomSource(wiring.Component):
 
     GA side: ``rnd256``, ``rnd100``, ``rnd32`` and ``rnd10`` (:func:`draw_signature`) present the
     raw byte and the tables ``(b * 100) >> 8``, ``(b * n_genes) >> 8`` and ``(b * population) >> 8``
-    (:func:`golden.rng.tables`, applied as a byte enters a register). The consumer takes at most one
+    (:func:`golden.rng.tables`, applied as a byte enters the FIFO, which holds each byte with its three
+    table values, so that the FIFO's block RAM read data goes into the registers through no more than
+    a range check; timing, issue 15). The consumer takes at most one
     register per cycle and only while its ``valid`` is high; the take returns ``value`` of that cycle
     and the register reloads from the FIFO head. Registers are loaded strictly in the order they
     need a byte: after reset or flush Rnd256, Rnd100, Rnd32, Rnd10 (the line's first four bytes),
@@ -95,10 +102,23 @@ class RandomSource(wiring.Component):
         n = len(REGISTER_NAMES)
         regs = [getattr(self, name) for name in REGISTER_NAMES]
 
-        fifo = SyncFIFOBuffered(width=BYTE_BITS, depth=cfg.fifo_depth)
+        # The tables are applied on the way into the FIFO, which holds each byte with its table
+        # values (Rnd256, Rnd100, Rnd32, Rnd10 side by side): the FIFO's block RAM read data goes
+        # straight into the registers (timing, issue 15: the RAM's clock-to-out and the tables' LUT
+        # levels behind it into ``rnd100`` were the two-engine paper board's critical path).
+        widths = [Shape.cast(shape).width for shape in register_shapes(cfg)]
+        entry = []
+        for k, table in enumerate(tables(cfg.n_genes, cfg.population)):
+            rom = memory.Memory(shape=unsigned(widths[k]), depth=len(table), init=[int(v) for v in table])
+            m.submodules[f"{REGISTER_NAMES[k]}_table"] = rom
+            rd = rom.read_port(domain="comb")
+            m.d.comb += rd.addr.eq(self.i.payload)
+            entry.append(rd.data)
+
+        fifo = SyncFIFOBuffered(width=sum(widths), depth=cfg.fifo_depth)
         m.submodules.fifo = ResetInserter(self.flush)(fifo)
         m.d.comb += [
-            fifo.w_data.eq(self.i.payload),
+            fifo.w_data.eq(Cat(*entry)),
             fifo.w_en.eq(self.i.valid & ~self.flush),
             self.i.ready.eq(fifo.w_rdy & ~self.flush),
             self.level.eq(fifo.level),
@@ -134,13 +154,16 @@ class RandomSource(wiring.Component):
         load = Signal()
         m.d.comb += [load.eq(waiting & fifo.r_rdy), fifo.r_en.eq(load & ~self.flush)]
 
-        roms = []
-        for k, table in enumerate(tables(cfg.n_genes, cfg.population)):
-            rom = memory.Memory(shape=value[k].shape(), depth=len(table), init=[int(v) for v in table])
-            m.submodules[f"{REGISTER_NAMES[k]}_table"] = rom
-            rd = rom.read_port(domain="comb")
-            m.d.comb += rd.addr.eq(fifo.r_data)
-            roms.append(rd.data)
+        # A field read back from the FIFO is a table value, below its register's size. The FIFO's RAM
+        # is not reset, so a field at or above the size (never written) reads as 0: the registers
+        # stay in range whatever the RAM holds (``rnd10`` addresses the gene bank; tests/test_formal.py
+        # proves it by induction, where the RAM's contents are free). One LUT level per bit for a
+        # field of four bits (Rnd10 of 10 citizens), two for Rnd100; none for a power of two.
+        roms, lo = [], 0
+        for w, size in zip(widths, _register_sizes(cfg)):
+            field = fifo.r_data[lo:lo + w]
+            roms.append(field if size == 1 << w else Mux(field < size, field, 0))
+            lo += w
 
         with m.If(self.flush):
             m.d.sync += [qj.eq(j) for j, qj in enumerate(q)] + [count.eq(n)] + [v.eq(0) for v in valid]
