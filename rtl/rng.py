@@ -155,14 +155,18 @@ class RandomSource(wiring.Component):
         m.d.comb += [load.eq(waiting & fifo.r_rdy), fifo.r_en.eq(load & ~self.flush)]
 
         # A field read back from the FIFO is a table value, below its register's size. The FIFO's RAM
-        # is not reset, so a field at or above the size (never written) reads as 0: the registers
-        # stay in range whatever the RAM holds (``rnd10`` addresses the gene bank; tests/test_formal.py
-        # proves it by induction, where the RAM's contents are free). One LUT level per bit for a
-        # field of four bits (Rnd10 of 10 citizens), two for Rnd100; none for a power of two.
+        # is not reset, so an index field (Rnd32, a gene; Rnd10, a citizen: the gene bank's random
+        # address) at or above its size (never written) reads as 0: the indices stay in range
+        # whatever the RAM holds (tests/test_formal.py proves it for ``rnd10`` by induction, where
+        # the RAM's contents are free). Written as a match of the valid values, not ``<``, so that
+        # it maps to one LUT level per bit (a comparison becomes a carry chain). Nothing for a size
+        # that is a power of two, and nothing for Rnd100, which is only compared with a probability
+        # (a carry-chain check there was the three-engine paper board's critical path, 98.3 MHz).
         roms, lo = [], 0
-        for w, size in zip(widths, _register_sizes(cfg)):
+        for k, (w, size) in enumerate(zip(widths, _register_sizes(cfg))):
             field = fifo.r_data[lo:lo + w]
-            roms.append(field if size == 1 << w else Mux(field < size, field, 0))
+            index = REGISTER_NAMES[k] in ("rnd32", "rnd10")
+            roms.append(Mux(field.matches(*range(size)), field, 0) if index and size != 1 << w else field)
             lo += w
 
         with m.If(self.flush):
