@@ -374,6 +374,9 @@ def engine_cfg(name: str) -> Config:
     return cfg
 
 
+#: The cocotb checks an Icarus case of the default suite runs (every one but check_one_hot_every_cycle).
+ICARUS_CHECKS = ["check_real_lines", "check_fifo_runs_empty", "check_reset_mid_line", "check_checker_fails"]
+
 CASES = [
     # (simulator, configuration, lines, cocotb tests): real lines of each mode and every check on
     # Verilator; Icarus, a few hundred cycles per second on the full engine, runs every check on the
@@ -386,17 +389,21 @@ CASES = [
     ("verilator", "paper", [10, 250], ["check_real_lines", "check_reset_mid_line", "check_checker_fails"]),
     ("verilator", "segment", list(range(200, 210)), None),
     ("verilator", "stop-small", [25, 75], None),
-    ("icarus", "paper-small", [40], "check_real_lines"),  # the other checks: segment-small
-    ("icarus", "segment-small", [60, 61], None),
+    # Icarus: the paper GA through an early stop (its full 100 generations in the slow suite), and
+    # every check but the per-cycle one-hot watch (Python woken on every cycle: it runs on Verilator
+    # here, on Icarus in the slow suite, and the one-hot property is proved in tests/test_formal.py)
+    ("icarus", "segment-small", [60], ICARUS_CHECKS),
     ("icarus", "stop-small", [25], "check_real_lines"),
     # other configurations (issue 14): real lines, every citizen's cost and the disparity bit-exact
     ("verilator", "paper-s16-l8-range", [240], "check_real_lines"),
-    ("icarus", "segment-wide-160", [50, 51], "check_real_lines"),
+    ("icarus", "segment-wide-160", [50], "check_real_lines"),
 ]
 SLOW_CASES = [
     ("verilator", "paper", list(range(10, 480, 24)), None),
     ("verilator", "segment", list(range(200, 220)), None),
     ("icarus", "paper-small", [40, 80], "check_real_lines"),
+    ("icarus", "segment-small", [60, 61], None),
+    ("icarus", "segment-wide-160", [50, 51], "check_real_lines"),
     ("verilator", "paper-s16-l8-range", [60, 240, 420], "check_real_lines"),
 ]
 CASES += [pytest.param(*c, marks=pytest.mark.slow, id=f"{c[1]}-{c[0]}-long") for c in SLOW_CASES]
