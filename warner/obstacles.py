@@ -438,6 +438,8 @@ def _robust_regions(df, rows, cols, cam: Camera, p: DetectorParams, step: int, c
         xs = x[sel]
         if np.percentile(xs, 95) - np.percentile(xs, 5) < p.drop_min_width_m:
             continue
+        if _floor_resumes_nearer(sel & corridor, floor, fwd):
+            continue
         det = _describe(sel, "drop-off", rows, cols, x, fwd, h, p, area)
         if det is None:
             continue
@@ -471,6 +473,31 @@ def _robust_regions(df, rows, cols, cam: Camera, p: DetectorParams, step: int, c
         labels[sel] = det.label
         dets.append(det)
     return FrameDetections(dets, labels, rows, classes, corridor)
+
+
+def _floor_resumes_nearer(sel, floor, fwd) -> bool:
+    """A drop-off region seen through a gap in the floor (the floor at the walker's level comes back
+    beyond it, above it in the image) can only show what lies nearer than where the floor comes
+    back: the ray through the gap meets the gap's far side first. A region whose median distance
+    lies beyond the (median) distance at which the floor resumes in its columns is no surface
+    below the floor: the floor's mirror image of a ceiling lamp (glare) or a mismatch. The floor
+    beyond a real edge does not come back at the walker's level. ``sel`` is the region's part in
+    the walking corridor (what would be warned; beside it a wall's foot at the floor's height
+    could pass for the floor)."""
+    ri, ci = np.nonzero(sel)
+    if not len(ri):
+        return False
+    cols = np.unique(ci)
+    top = np.full(sel.shape[1], sel.shape[0], np.int64)
+    np.minimum.at(top, ci, ri)
+    above = floor[:, cols] & (np.arange(sel.shape[0])[:, None] < top[cols][None, :])
+    has = above.any(axis=0)
+    if has.sum() * 2 < len(cols):
+        return False
+    # in each column the floor pixel nearest above the region (the gap's far rim)
+    last = sel.shape[0] - 1 - np.argmax(above[::-1], axis=0)
+    resume = fwd[last[has], cols[has]]
+    return bool(np.median(fwd[sel]) > np.median(resume))
 
 
 def _describe(sel, kind, rows, cols, x, fwd, h, p: DetectorParams, area: int):
