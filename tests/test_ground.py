@@ -133,9 +133,8 @@ def test_wall_fills_the_view_falls_back_to_the_last_good_estimate(rng):
 
 
 def test_a_lower_floor_beyond_an_edge_is_refused_not_taken():
-    """Beyond a stair's edge the floor is 0.6 m lower: a parallel plane, whose height is refused for
-    as long as it lasts (a drop-off, not a new ground), its pitch and roll taken (``attitude``); a
-    changed pitch is taken after relock_s."""
+    """Beyond a stair's edge the floor is 0.6 m lower: a parallel plane, refused by the gate for as
+    long as it lasts (a drop-off, not a new ground); a changed pitch is taken after relock_s."""
     est = GroundEstimator(CAM, 10.0, GroundParams())
     near = pose_camera(12.0)
     for k in range(5):
@@ -143,45 +142,15 @@ def test_a_lower_floor_beyond_an_edge_is_refused_not_taken():
     lower = floor_map(dataclasses.replace(near, height_m=2.2))
     for k in range(5, 40):
         g = est.update(lower, ROWS, k / 10)
-        assert g.source == "attitude" and g.height_m == pytest.approx(1.6, abs=0.01)
-        assert g.pitch_deg == pytest.approx(12.0, abs=0.1)
-    assert "height held" in g.reason and "lower level" in g.reason
+        assert g.source == "fallback" and g.height_m == pytest.approx(1.6, abs=0.01)
+    assert "height" in g.reason
     # the stair's treads, 0.15 m apart, are no ground either
     for k in range(40, 60):
         tread = floor_map(dataclasses.replace(near, height_m=1.6 + 0.15 * (1 + (k - 40) // 7)))
-        g = est.update(tread, ROWS, k / 10)
-        assert g.source == "attitude" and g.height_m == pytest.approx(1.6, abs=0.01)
-    # a plane above the ground (on a matcher's map: the near floor and a blurred edge, tilted) is not
-    # taken, neither its height nor its pitch
-    above = floor_map(pose_camera(9.0, 0.0, 1.45))
-    for k in range(60, 63):
-        g = est.update(above, ROWS, k / 10)
-        assert g.source == "fallback" and g.pitch_deg == pytest.approx(12.0, abs=0.1)
+        assert est.update(tread, ROWS, k / 10).source == "fallback"
     # a steep plane (a ramp's, a stair's) is not a nod even after seconds without a ground
     assert est.update(floor_map(pose_camera(30.0)), ROWS, 6.0).source == "fallback"
     assert est.update(floor_map(near), ROWS, 6.1).source == "measured"
-
-
-def test_a_bobbing_head_is_followed_while_only_the_floor_beyond_an_edge_is_seen(rng):
-    """Issue 16, the stair on a bobbing head: once the floor in front of a stair's edge has left
-    the view, the visible floor is the lower one, 0.5 m down. Its height is not the wearer's, but
-    it is parallel to the walker's floor, so its pitch is the head's: the estimate follows the head
-    (pitch 10 +- 4 degrees at 1.8 Hz) within 0.3 degrees, the height held at the wearer's. (Before,
-    the estimate fell back to the pitch of the last frame with the near floor, 6.7 degrees off at worst here,
-    and the near floor's last metres became a false drop-off.)"""
-    est = GroundEstimator(CAM, 10.0)
-    pitch = lambda k: 10.0 + 4.0 * math.sin(2 * math.pi * 1.8 * k / 10)  # noqa: E731
-    noise = lambda d: d + rng.normal(0, 0.2, d.shape).astype(np.float32)  # noqa: E731
-    for k in range(10):
-        assert est.update(noise(floor_map(pose_camera(pitch(k)))), ROWS, k / 10).source == "measured"
-    errs = []
-    for k in range(10, 40):
-        g = est.update(noise(floor_map(pose_camera(pitch(k), 0.0, 2.1))), ROWS, k / 10)
-        assert g.source == "attitude", g.reason
-        assert g.height_m == pytest.approx(1.6, abs=0.03)
-        errs.append(abs(g.pitch_deg - pitch(k)))
-    assert max(errs) <= 0.3, max(errs)
-    assert est.update(noise(floor_map(pose_camera(pitch(40)))), ROWS, 4.0).source == "measured"
 
 
 def test_a_sudden_change_of_pitch_is_taken_once_it_lasts():

@@ -51,7 +51,7 @@ from .camera import Camera
 __all__ = ["GroundParams", "GroundFit", "GroundEstimate", "GroundEstimator", "fit_ground", "plane_to_pose",
            "SOURCES"]
 
-SOURCES = ("measured", "attitude", "fallback", "prior")
+SOURCES = ("measured", "fallback", "prior")
 
 
 @dataclass(frozen=True)
@@ -425,7 +425,6 @@ class GroundEstimator:
                 return self._estimate("measured", fit, "")
             # refused; a run of refusals that agree with each other restarts the filter
             self.refused.append((t_s, z, R))
-            lower = self._lower_level(gate, innov)
             self.refused = [e for e in self.refused if e[0] > t_s - p.relock_s - 1e-9]
             span = self.refused[-1][0] - self.refused[0][0]
             zs = np.array([e[1] for e in self.refused])
@@ -441,30 +440,13 @@ class GroundEstimator:
             bad = [names[k] for k in range(3) if not gate[k]]
             reason = (f"measurement refused: {', '.join(bad)} {'jumps' if len(bad) > 1 else 'jumps'} "
                       f"beyond {p.gate_sigma:g} sigma of the last estimate")
-            if lower:
-                # the floor beyond a stair's edge or a kerb: a plane parallel to the walker's floor,
-                # so its pitch and roll are the head's (taken); its height is not the wearer's (held)
-                K = self.P[:2] / (self.P[:2] + R[:2])
-                self.x[:2] = self.x[:2] + K * innov[:2]
-                self.P[:2] = (1 - K) * self.P[:2]
-                return self._estimate("attitude", fit, f"height held: the plane measured is a lower "
-                                                       f"level, {innov[2]:.2f} m below the ground")
         source = "prior" if self.last_good_t is None else "fallback"
         return self._estimate(source, fit, reason)
-
-    def _lower_level(self, gate, innov) -> bool:
-        """The refused measurement is the floor beyond an edge: its pitch and roll pass the gate,
-        and once settled it lies lower than the ground by more than the largest step of the
-        wearer's eye height. (A plane *above* the ground that wins the fit is no level the walker
-        sees beyond an edge: on the maps it is a compromise of the near floor and the blurred
-        edge, tilted along the fit's pitch-height trade-off, and is not taken.)"""
-        p = self.p
-        return bool(gate[0] and gate[1]) and self.n_good >= p.settle_frames and innov[2] > p.max_height_step_m
 
     def _estimate(self, source: str, fit: GroundFit, reason: str) -> GroundEstimate:
         p_full = self.p.full_support
         pitch, roll, height = (float(v) for v in self.x)
         age = 0.0 if self.last_good_t is None or source == "measured" else self.last_t - self.last_good_t
-        conf = float(min(1.0, fit.support / p_full)) if source in ("measured", "attitude") else 0.0
+        conf = float(min(1.0, fit.support / p_full)) if source == "measured" else 0.0
         return GroundEstimate(pitch, roll, height, _horizon(pitch, self.cam), conf, source, reason,
                               fit.inliers, float(age), fit)
