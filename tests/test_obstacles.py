@@ -224,6 +224,35 @@ def test_small_mirror_patch_is_not_a_drop_off():
     assert [x.kind for x in detect(d, CAM, rows).detections] == []
 
 
+@pytest.mark.parametrize("step", [1, 4])
+def test_mirror_image_beyond_where_the_floor_comes_back_is_not_a_drop_off(step):
+    """Glare too, but as wide as the walking corridor (issue 16: the coupled segment matcher's maps
+    of a glossy corridor with a pitched head gave a false drop-off warning in 20 s, 0.4-1.4 m
+    below the floor): a patch of the floor, 3.6-4.2 m ahead and 0.6 m wide, that shows a ceiling
+    lamp's mirror image (matched 0.8 m below the floor). The floor comes back beyond it at 4.2 m,
+    and a gap in the floor 0.6 m long can show nothing farther than that; the patch's pixels are
+    5.4-6.3 m away. A real drop-off (the floor beyond an edge, which does not come back) is still
+    found with the same rows."""
+    rows = np.arange(0, 480, step)
+    d, rows = floor_map(rows=rows)
+    dist = CAM.floor_distance(rows)
+    u = np.arange(CAM.width)
+    x_at = (u[None, :] - CAM.cx) * dist[:, None] / CAM.focal_px   # lateral position on the floor
+    mirror = dataclasses.replace(CAM, height_m=CAM.height_m + 0.8)
+    low = np.repeat(mirror.floor_disparity(rows)[:, None], CAM.width, axis=1)
+    patch = ((dist >= 3.6) & (dist <= 4.2))[:, None] & (np.abs(x_at) <= 0.3)
+    d[patch] = low[patch]
+    assert detect(d, CAM, rows).detections == []
+    # the same rows with the floor not coming back beyond them: a drop-off in the path
+    d2, _ = floor_map(rows=rows)
+    far = (dist >= 3.6)[:, None] & np.ones(CAM.width, bool)
+    lower = dataclasses.replace(CAM, height_m=CAM.height_m + 0.5)
+    d2[far] = np.repeat(lower.floor_disparity(rows)[:, None], CAM.width, axis=1)[far]
+    d2[d2 <= 0.3] = np.nan
+    (dr,) = detect(d2, CAM, rows).detections
+    assert dr.kind == "drop-off" and dr.in_path and dr.distance_m == pytest.approx(3.6, rel=0.05)
+
+
 def test_paper_rule_follows_one_outlier_pixel():
     d, rows = floor_map()
     d = paint_box(d, rows, CAM, -0.3, 0.3, 0.0, 1.0, 1.5)
