@@ -438,7 +438,7 @@ def _robust_regions(df, rows, cols, cam: Camera, p: DetectorParams, step: int, c
         xs = x[sel]
         if np.percentile(xs, 95) - np.percentile(xs, 5) < p.drop_min_width_m:
             continue
-        if _floor_resumes_nearer(sel & corridor, floor, fwd):
+        if _floor_resumes_nearer(sel & corridor, floor, fwd, rows, cols, cam):
             continue
         det = _describe(sel, "drop-off", rows, cols, x, fwd, h, p, area)
         if det is None:
@@ -475,7 +475,7 @@ def _robust_regions(df, rows, cols, cam: Camera, p: DetectorParams, step: int, c
     return FrameDetections(dets, labels, rows, classes, corridor)
 
 
-def _floor_resumes_nearer(sel, floor, fwd) -> bool:
+def _floor_resumes_nearer(sel, floor, fwd, rows, cols_img, cam: Camera) -> bool:
     """A drop-off region seen through a gap in the floor (the floor at the walker's level comes back
     beyond it, above it in the image) can only show what lies nearer than where the floor comes
     back: the ray through the gap meets the gap's far side first. A region whose median distance
@@ -483,7 +483,9 @@ def _floor_resumes_nearer(sel, floor, fwd) -> bool:
     below the floor: the floor's mirror image of a ceiling lamp (glare) or a mismatch. The floor
     beyond a real edge does not come back at the walker's level. ``sel`` is the region's part in
     the walking corridor (what would be warned; beside it a wall's foot at the floor's height
-    could pass for the floor)."""
+    could pass for the floor). Where the floor comes back is known to a map row: the region must
+    lie beyond it by more than the floor's depth of one map row there (far away, where the floor's
+    tolerance has widened, a lower floor's last row and the row above it are one surface)."""
     ri, ci = np.nonzero(sel)
     if not len(ri):
         return False
@@ -496,8 +498,12 @@ def _floor_resumes_nearer(sel, floor, fwd) -> bool:
         return False
     # in each column the floor pixel nearest above the region (the gap's far rim)
     last = sel.shape[0] - 1 - np.argmax(above[::-1], axis=0)
-    resume = fwd[last[has], cols[has]]
-    return bool(np.median(fwd[sel]) > np.median(resume))
+    r, c = last[has], cols[has]
+    resume = fwd[r, c]
+    up = np.maximum(r - 1, 0)
+    with np.errstate(invalid="ignore"):
+        row_depth = (cam.floor_distance(rows[up], cols_img[c]) - cam.floor_distance(rows[r], cols_img[c]))
+    return bool(np.median(fwd[sel]) > np.median(resume) + np.nanmedian(np.abs(row_depth)))
 
 
 def _describe(sel, kind, rows, cols, x, fwd, h, p: DetectorParams, area: int):
