@@ -438,6 +438,8 @@ def _robust_regions(df, rows, cols, cam: Camera, p: DetectorParams, step: int, c
         xs = x[sel]
         if np.percentile(xs, 95) - np.percentile(xs, 5) < p.drop_min_width_m:
             continue
+        if _floor_resumes_nearer(sel & corridor, floor, fwd, rows, cols, cam):
+            continue
         det = _describe(sel, "drop-off", rows, cols, x, fwd, h, p, area)
         if det is None:
             continue
@@ -471,6 +473,37 @@ def _robust_regions(df, rows, cols, cam: Camera, p: DetectorParams, step: int, c
         labels[sel] = det.label
         dets.append(det)
     return FrameDetections(dets, labels, rows, classes, corridor)
+
+
+def _floor_resumes_nearer(sel, floor, fwd, rows, cols_img, cam: Camera) -> bool:
+    """A drop-off region seen through a gap in the floor (the floor at the walker's level comes back
+    beyond it, above it in the image) can only show what lies nearer than where the floor comes
+    back: the ray through the gap meets the gap's far side first. A region whose median distance
+    lies beyond the (median) distance at which the floor resumes in its columns is no surface
+    below the floor: the floor's mirror image of a ceiling lamp (glare) or a mismatch. The floor
+    beyond a real edge does not come back at the walker's level. ``sel`` is the region's part in
+    the walking corridor (what would be warned; beside it a wall's foot at the floor's height
+    could pass for the floor). Where the floor comes back is known to a map row: the region must
+    lie beyond it by more than the floor's depth of one map row there (far away, where the floor's
+    tolerance has widened, a lower floor's last row and the row above it are one surface)."""
+    ri, ci = np.nonzero(sel)
+    if not len(ri):
+        return False
+    cols = np.unique(ci)
+    top = np.full(sel.shape[1], sel.shape[0], np.int64)
+    np.minimum.at(top, ci, ri)
+    above = floor[:, cols] & (np.arange(sel.shape[0])[:, None] < top[cols][None, :])
+    has = above.any(axis=0)
+    if has.sum() * 2 < len(cols):
+        return False
+    # in each column the floor pixel nearest above the region (the gap's far rim)
+    last = sel.shape[0] - 1 - np.argmax(above[::-1], axis=0)
+    r, c = last[has], cols[has]
+    resume = fwd[r, c]
+    up = np.maximum(r - 1, 0)
+    with np.errstate(invalid="ignore"):
+        row_depth = (cam.floor_distance(rows[up], cols_img[c]) - cam.floor_distance(rows[r], cols_img[c]))
+    return bool(np.median(fwd[sel]) > np.median(resume) + np.nanmedian(np.abs(row_depth)))
 
 
 def _describe(sel, kind, rows, cols, x, fwd, h, p: DetectorParams, area: int):
