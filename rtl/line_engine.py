@@ -61,8 +61,8 @@ def disparity_layout(cfg: Config) -> data.ArrayLayout:
 class OutStep(enum.IntEnum):
     """Sub-steps of OUT, the output stage."""
 
-    ADDRESS = 0  #: address the best citizen in the gene bank (paper GA)
-    LOAD = 1     #: r_data holds it (paper GA: into ``best``); the first beat's gene pair
+    ADDRESS = 0  #: paper GA: r_data holds the best citizen (addressed in CHECK and here): into ``best``
+    LOAD = 1     #: the first beat's gene pair from ``best``
     EMIT = 2     #: one beat into the two-stage pipeline per cycle, W / lanes cycles
     DRAIN = 3    #: the last beat is in the second stage
     DONE = 4     #: the last beat is on ``disp``; ``done``
@@ -121,7 +121,9 @@ class LineEngine(wiring.Component):
     (OUT: two cycles to fetch the best citizen, then the beats through a two-stage pipeline), and
     ``done`` comes with the last beat. The gene pair of a beat is a register loaded a cycle ahead
     (with the segment number's next value), so the gene select and the multiply by the spacing are
-    in separate cycles without a cycle more (issue 15).
+    in separate cycles without a cycle more (issue 15). The paper GA addresses the best citizen in
+    the gene bank from CHECK on, so ``best`` takes it from the block RAM in OUT's first step and the
+    first beat's gene pair comes from ``best``, a register (issue 15, no cycle more).
 
     Throughput: one line at a time; the next ``start`` is accepted in the IDLE cycle after ``done``.
     With ``banks=2`` the next line is loaded while one is matched, so lines follow each other at the
@@ -235,15 +237,15 @@ class LineEngine(wiring.Component):
         nxt = [d.best[k + 1] for k in range(n - 1)] + [d.best[n - 1]]  # d_n holds d_(n-1)
         # timing (issue 15): g0 and g1 are registers, loaded with the gene pair of the segment
         # seg_i is about to hold (seg_nx), so the gene select and the multiply behind it are
-        # separate cycles without a cycle more. In LOAD the pair is the first segment's, from the
-        # citizen best is loading (the paper GA's r_data) or from best.
+        # separate cycles without a cycle more. In LOAD the pair is the first segment's, from best,
+        # which the paper GA loads from the gene bank in ADDRESS (below), so that the bank's block
+        # RAM ends at best's register and never feeds the gene select.
         seg_nx = Signal.like(seg_i)
         m.d.comb += seg_nx.eq(seg_i)
         rev = self._camera_order
         first_seg, first_sub = (n - 1, per_seg - 1) if rev else (0, 0)
-        src = bank.r_data if paper else d.best
         with m.If(st.OUT & (d.step == OutStep.LOAD)):
-            m.d.sync += [g0.eq(src[first_seg]), g1.eq(src[min(first_seg + 1, n - 1)])]
+            m.d.sync += [g0.eq(d.best[first_seg]), g1.eq(d.best[min(first_seg + 1, n - 1)])]
         with m.Else():
             m.d.sync += [g0.eq(Array(d.best[k] for k in range(n))[seg_nx]), g1.eq(Array(nxt)[seg_nx])]
         # two stages: the gene pair of the beat, then N = d_i * m + (d_(i+1) - d_i) * r per lane
@@ -264,6 +266,8 @@ class LineEngine(wiring.Component):
         with m.If(st.OUT):
             with m.If(d.step == OutStep.ADDRESS):
                 m.d.comb += d.rd_addr.eq(best_idx)
+                if paper:  # r_data holds the best citizen (addressed in CHECK, then here)
+                    m.d.sync += d.best.eq(bank.r_data)
                 if self._out_hold:  # issue 17: wait for the Top's turn on the shared output
                     m.d.comb += self.out_request.eq(1)
                     with m.If(~self.out_hold):
@@ -271,8 +275,6 @@ class LineEngine(wiring.Component):
                 else:
                     m.d.sync += d.step.eq(OutStep.LOAD)
             with m.Elif(d.step == OutStep.LOAD):
-                if paper:  # r_data holds the best citizen of the last evaluation
-                    m.d.sync += d.best.eq(bank.r_data)
                 m.d.sync += [d.step.eq(OutStep.EMIT), beat.eq(0), seg_i.eq(first_seg), sub.eq(first_sub)]
             with m.Elif(d.step == OutStep.EMIT):
                 m.d.sync += beat.eq(beat + 1)

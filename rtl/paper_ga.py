@@ -117,6 +117,11 @@ class PaperGA:
         m.d.comb += cond.finish.eq((d.best_cost < cfg.stop_threshold) | (d.gen == cfg.generations))
         with m.If(st.CHECK):
             m.d.sync += [c.eq(0), d.step.eq(FIRST_STEP)]
+            # timing (issue 15): address the best citizen already here (best_idx is final), so that
+            # r_data holds it in OUT's first step, which loads it into best; the output stage's gene
+            # pair then comes from that register, not from the block RAM. No cycle more; after
+            # CHECK -> SELECT nothing reads r_data before the bank is addressed again.
+            m.d.comb += d.rd_addr.eq(best_idx)
 
         # SELECT keeps a good citizen and draws Rnd100 for a bad one; MUTTEST draws the second
         visit_good = good.bit_select(c, 1)
