@@ -68,7 +68,8 @@ class SegmentGA:
     compared the next cycle by each gene against its own candidate (``c_loc``) or block-match cost
     (``bm_loc``); the gene the mutant builder steps comes from a shift register of the active genes;
     the next generation's candidates are loaded at the end of UPDATE (and BASE) whether or not the
-    line stops; the sum tree adds each group of four as (a + b) + (c + d).
+    line stops; the sum tree adds each group of four as (a + b) + (c + d); a mutant is written into
+    the gene bank a cycle after the fitness module accepts it, from registers of its own.
 
     Latency: :func:`golden.cycles.line_cycles` gives the exact cycles of a line from the generations
     it ran (checked on every line of the engine test); the cap ``cfg.generations`` bounds it,
@@ -172,13 +173,21 @@ class SegmentGA:
                 m.d.sync += [t.eq(nx) for t, nx in zip(todo, todo[1:])]
                 with m.If(bptr == n_active - 1):
                     m.d.sync += ready.eq(1)
+        # timing (issue 15): the gene bank's write is registered, a cycle after the accept, from
+        # registers of its own (slot, genes, enable), so the issue logic (issued, its compare and the
+        # fitness handshake) no longer reaches the block RAM's ports. No cycle more: slot k + 1 is
+        # read when mutant k's beats come out of the fitness module, fitness_depth cycles on at least.
+        w_slot = Signal(range(p_count), name="w_slot")
+        w_genes = Signal(citizen_layout(cfg), name="w_genes")
+        w_en = Signal(name="w_en")
+        m.d.comb += [bank.addr_in.eq(w_slot), bank.w_data.eq(w_genes), bank.w_mask.eq(-1),
+                     bank.w_en.eq(w_en)]
+        m.d.sync += w_en.eq(st.MUTANTS & d.accept)
         with m.If(st.MUTANTS):
             m.d.comb += [d.fit_genes.eq(word), d.fit_tag.eq(d.issued),
                          d.fit_valid.eq(ready & (d.issued < p_count - 1))]
             with m.If(d.accept):  # mutant k goes into bank slot k + 1
-                m.d.comb += [bank.addr_in.eq(d.issued + 1), bank.w_data.eq(word), bank.w_mask.eq(-1),
-                             bank.w_en.eq(1)]
-                m.d.sync += [ready.eq(0), fresh.eq(1)]
+                m.d.sync += [w_slot.eq(d.issued + 1), w_genes.eq(word), ready.eq(0), fresh.eq(1)]
         m.d.comb += cond.issued.eq(d.issued == p_count - 1)
 
         # ---- collect side: one beat per segment, in segment order ----
