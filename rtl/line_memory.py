@@ -23,6 +23,15 @@ __all__ = ["LeftLineMemory", "RightLineMemory"]
 # Yosys would put a memory this small in LUT RAM by its own cost estimate; the paper uses block RAM.
 _BLOCK_RAM = {"ram_style": "block"}
 
+#: The deepest Right line memory held in LUT RAM rather than block RAM. Its words are a line's
+#: ``lanes`` pixels, so it is only ``width // lanes`` deep (32 at 640 pixels and 20 lanes) and very
+#: wide (160 or 320 bits): in block RAM it takes one RAMB16 or DP16KD per 36 bits of width and fills
+#: 32 of their 512 words (6 % of their bits). Three paper engines with two of them each came to 30
+#: of the XC4VFX60's 232 RAMB16 (issue 17: the board needed 174, over the 70 % limit). In LUT RAM
+#: (RAM32X1 on the Virtex-4, DPR16X4 on the ECP5) the same memory costs about two LUTs per bit of
+#: width, and its synchronous read stays one register after the LUTs.
+DISTRIBUTED_DEPTH = 64
+
 
 def _check(cfg, lanes):
     if not isinstance(cfg, Config):
@@ -211,8 +220,9 @@ class RightLineMemory(wiring.Component):
         m = Module()
         cfg, lanes, pw = self._cfg, self._lanes, self._cfg.word_bits
         we, word, lane = _mirrored_writes(m, cfg, self.i, self.written, lanes)
-        m.submodules.words = mem = memory.Memory(shape=unsigned(lanes * pw), depth=cfg.width // lanes,
-                                                 init=[], attrs=_BLOCK_RAM)
+        depth = cfg.width // lanes
+        attrs = {"ram_style": "distributed"} if depth <= DISTRIBUTED_DEPTH else _BLOCK_RAM
+        m.submodules.words = mem = memory.Memory(shape=unsigned(lanes * pw), depth=depth, init=[], attrs=attrs)
         wp = mem.write_port(granularity=pw)
         rp = mem.read_port()
         m.d.comb += [

@@ -76,7 +76,18 @@ def synthesize(verilog_path: Path, top: str, workdir: Path, options: str = "") -
     return out
 
 
+#: LUT4s taken by each Virtex-4 distributed-RAM primitive (Xilinx UG070, "Distributed RAM"): one LUT
+#: holds 16 x 1 bits, a dual-port memory adds a second LUT for the read address, and the 32- and
+#: 64-deep forms join two and four LUTs with the slice's MUXF5/MUXF6.
+RAM_LUTS = {"RAM16X1S": 1, "RAM16X1D": 2, "RAM16X2S": 2, "RAM16X4S": 4, "RAM16X8S": 8,
+            "RAM32X1S": 2, "RAM32X1D": 4, "RAM32X2S": 4, "RAM32X4S": 8, "RAM32X8S": 16,
+            "RAM64X1S": 4, "RAM64X1D": 8, "RAM64X2S": 8}
+
+
 def summarize(stat_text: str, ltp_text: str = "") -> dict:
+    """Cell counts of a ``stat`` report and the ``ltp`` length. ``LUT4`` counts every LUT, as ISE's
+    map report does: ``LUT4_logic`` (LUT1..LUT4 cells) and ``LUT4_ram``, the LUTs of the distributed
+    RAM (:data:`RAM_LUTS`), which only the SLICEM half of the slices can hold."""
     cells = {}
     for m in re.finditer(r"^\s+(\d+)\s+([A-Z][A-Z0-9_]*)\s*$", stat_text, re.M):
         cells[m.group(2)] = cells.get(m.group(2), 0) + int(m.group(1))
@@ -84,8 +95,15 @@ def summarize(stat_text: str, ltp_text: str = "") -> dict:
     def total(prefixes):
         return sum(n for c, n in cells.items() if any(c.startswith(p) for p in prefixes))
 
+    unknown = sorted(c for c in cells if c.startswith(("RAM16", "RAM32", "RAM64")) and c not in RAM_LUTS)
+    if unknown:
+        raise RuntimeError(f"distributed-RAM cells of unknown size: {', '.join(unknown)}")
+    logic = total(("LUT1", "LUT2", "LUT3", "LUT4"))
+    ram = sum(n * RAM_LUTS[c] for c, n in cells.items() if c in RAM_LUTS)
     out = {
-        "LUT4": total(("LUT1", "LUT2", "LUT3", "LUT4")),
+        "LUT4": logic + ram,
+        "LUT4_logic": logic,
+        "LUT4_ram": ram,
         "FF": total(("FD",)),
         "RAMB16": total(("RAMB16",)),
         "DSP48": total(("DSP48",)),

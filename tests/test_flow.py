@@ -36,7 +36,7 @@ from rtl.board import (
 )
 from rtl.line_engine import times_const
 from rtl.smoother import Smoother
-from sim import flow
+from sim import flow, synth
 from sim.hdl import ROOT, verilog
 from sim.host_model import HostRandom
 from sim.synth import path_depths, synthesize
@@ -231,7 +231,7 @@ def test_synth_report_fields_and_percentages(smoother_yosys, tmp_path):
                 "lut_levels", "carry_chain", "fits", "blocks"):
         assert key in rep, key
     assert rep["device"] == "xc4vfx60" and rep["fits"] is True
-    assert rep["capacity"] == {"LUT4": 50560, "FF": 50560, "RAMB16": 232, "DSP48": 128, "MUXF": 50560,
+    assert rep["capacity"] == {"LUT4": 50560, "LUT4_ram": 25280, "FF": 50560, "RAMB16": 232, "DSP48": 128, "MUXF": 50560,
                                "MUXF5": 25280, "MUXFX": 25280, "IO": 352}
     assert rep["RAMB16"] == 1 and 50 < rep["LUT4"] < 1000 and 50 < rep["FF"] < 1000  # the ROM, a pipeline
     for k in ("LUT4", "FF", "RAMB16", "DSP48", "MUXF"):
@@ -245,7 +245,7 @@ def test_synth_report_fields_and_percentages(smoother_yosys, tmp_path):
 
 def test_synth_fails_with_status_1_when_a_resource_exceeds_the_device(smoother_yosys, tmp_path, capsys,
                                                                       monkeypatch):
-    tiny = {"LUT4": 10, "FF": 10**6, "RAMB16": 0, "DSP48": 128, "MUXF": 10**6, "MUXF5": 10**6,
+    tiny = {"LUT4": 10, "LUT4_ram": 10**6, "FF": 10**6, "RAMB16": 0, "DSP48": 128, "MUXF": 10**6, "MUXF5": 10**6,
             "MUXFX": 10**6, "IO": 352}
     monkeypatch.setattr("sim.synth.synthesize", _fake(smoother_yosys))
     monkeypatch.setattr(flow, "capacity", lambda package="ff672": tiny)
@@ -275,6 +275,20 @@ def test_over_capacity_counts_pins_only_for_the_board():
     assert flow.over_capacity(counts, cap, pins=False) == ["LUT4 50561 > 50560", "RAMB16 233 > 232"]
     assert flow.over_capacity(counts, cap, pins=True)[-1] == "IO 447 > 352"
     assert flow.over_capacity({**counts, "LUT4": 50560, "RAMB16": 232}, cap, pins=False) == []
+
+
+def test_distributed_ram_counts_as_luts_and_against_the_slicems():
+    stat = ("     100   LUT4\n      20   LUT3\n     320   RAM16X1D\n       4   RAM32X1S\n"
+            "       2   RAMB16\n")
+    res = synth.summarize(stat)
+    assert (res["LUT4_logic"], res["LUT4_ram"], res["LUT4"]) == (120, 2 * 320 + 2 * 4, 120 + 648)
+    assert res["distributed_RAM"] == 324 and res["RAMB16"] == 2
+    with pytest.raises(RuntimeError, match="RAM16X9Q"):
+        synth.summarize("       1   RAM16X9Q\n")
+    cap = flow.capacity()
+    counts = {"LUT4": 30000, "LUT4_ram": 25281, "FF": 0, "RAMB16": 0, "DSP48": 0, "MUXF": 0, "MUXF5": 0,
+              "MUXFX": 0, "IO": 0}
+    assert flow.over_capacity(counts, cap, pins=False) == ["LUT4_ram 25281 > 25280"]
 
 
 def test_check_fits_names_every_design_over(tmp_path):
