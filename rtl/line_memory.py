@@ -1,5 +1,6 @@
-"""The "Left" and "Right" line memories of figure 7 (section 3.3): block RAMs holding one scan line,
-written mirrored by the smoother, read by the fitness module.
+"""The "Left" and "Right" line memories of figure 7 (section 3.3): RAMs holding one scan line,
+written mirrored by the smoother, read by the fitness module. The Left one is block RAM, the Right
+one, a few dozen words deep, LUT RAM (:data:`DISTRIBUTED_DEPTH`).
 
 The matcher works on mirrored lines (:mod:`golden.frame`): pixel k of a camera line, counted from
 the pixel marked ``first``, is stored at address ``W - 1 - k``. After the ``last`` pixel the memory
@@ -177,8 +178,9 @@ class LeftLineMemory(wiring.Component):
 class RightLineMemory(wiring.Component):
     """The "Right" line memory (the paper's I_r): one read port returning ``lanes`` consecutive pixels.
 
-    A (W / lanes) x (lanes x ``word_bits``) block RAM whose write port has one enable per pixel, so a
-    single pixel is written into its place in a word.
+    A (W / lanes) x (lanes x ``word_bits``) RAM whose write port has one enable per pixel, so a
+    single pixel is written into its place in a word: LUT RAM when it is at most
+    :data:`DISTRIBUTED_DEPTH` words deep (32 in the presets), block RAM otherwise.
 
     Write side ``i`` and ``written``: exactly as :class:`LeftLineMemory` (pixel k at address
     ``W - 1 - k``, i.e. word ``(W - 1 - k) // lanes``, position ``(W - 1 - k) % lanes``).
@@ -189,7 +191,8 @@ class RightLineMemory(wiring.Component):
     :class:`LeftLineMemory`), one word per cycle.
 
     Read during write: read-first; a read of the word being written returns the word before the
-    write (reliable on Virtex-4 with the write port in READ_FIRST mode).
+    write (in LUT RAM the read data register samples the old word at the write's clock edge; in a
+    Virtex-4 block RAM the write port is in READ_FIRST mode).
 
     Reset: as :class:`LeftLineMemory`.
 
