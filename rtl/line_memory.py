@@ -19,7 +19,7 @@ from golden.config import Config
 from .common import lane_read, read_register, strobe, word_read
 from .smoother import word_layout
 
-__all__ = ["LeftLineMemory", "RightLineMemory"]
+__all__ = ["DISTRIBUTED_DEPTH", "LeftLineMemory", "RightLineMemory", "right_memory_style"]
 
 # Yosys would put a memory this small in LUT RAM by its own cost estimate; the paper uses block RAM.
 _BLOCK_RAM = {"ram_style": "block"}
@@ -28,10 +28,27 @@ _BLOCK_RAM = {"ram_style": "block"}
 #: ``lanes`` pixels, so it is only ``width // lanes`` deep (32 at 640 pixels and 20 lanes) and very
 #: wide (160 or 320 bits): in block RAM it takes one RAMB16 or DP16KD per 36 bits of width and fills
 #: 32 of their 512 words (6 % of their bits). Three paper engines with two of them each came to 30
-#: of the XC4VFX60's 232 RAMB16 (issue 17: the board needed 174, over the 70 % limit). In LUT RAM
-#: (RAM32X1 on the Virtex-4, DPR16X4 on the ECP5) the same memory costs about two LUTs per bit of
+#: of the XC4VFX60's 232 RAMB16 (issue 17: the board needed 174, over the 70 % limit; 144 in LUT
+#: RAM). In LUT RAM (RAM16X1D on the Virtex-4) the same memory costs about four LUTs per bit of
 #: width, and its synchronous read stays one register after the LUTs.
+#:
+#: A platform may overrule this with an attribute ``right_line_memory_style`` ("block" or
+#: "distributed"): the ECP5 place-and-route platform (:class:`sim.pnr.ECP5Platform`) keeps block
+#: RAM, because there the boards fit the DP16KDs (171 of 208) and the paper board in LUT RAM
+#: routed at 88.8 MHz instead of 104.21 (seed 1; the random FIFO's read enable then has farther to
+#: go to its twelve DP16KDs).
 DISTRIBUTED_DEPTH = 64
+
+
+def right_memory_style(cfg: Config, lanes: int, platform) -> str:
+    """"distributed" or "block": the RAM a :class:`RightLineMemory` of ``lanes`` pixels a word is
+    built from on ``platform`` (None when Verilog is written for any tool)."""
+    style = getattr(platform, "right_line_memory_style", None)
+    if style is not None:
+        if style not in ("block", "distributed"):
+            raise ValueError(f"right_line_memory_style must be 'block' or 'distributed', not {style!r}")
+        return style
+    return "distributed" if cfg.width // lanes <= DISTRIBUTED_DEPTH else "block"
 
 
 def _check(cfg, lanes):
@@ -180,7 +197,8 @@ class RightLineMemory(wiring.Component):
 
     A (W / lanes) x (lanes x ``word_bits``) RAM whose write port has one enable per pixel, so a
     single pixel is written into its place in a word: LUT RAM when it is at most
-    :data:`DISTRIBUTED_DEPTH` words deep (32 in the presets), block RAM otherwise.
+    :data:`DISTRIBUTED_DEPTH` words deep (32 in the presets), block RAM otherwise or where the
+    platform asks for it (:func:`right_memory_style`).
 
     Write side ``i`` and ``written``: exactly as :class:`LeftLineMemory` (pixel k at address
     ``W - 1 - k``, i.e. word ``(W - 1 - k) // lanes``, position ``(W - 1 - k) % lanes``).
@@ -223,9 +241,9 @@ class RightLineMemory(wiring.Component):
         m = Module()
         cfg, lanes, pw = self._cfg, self._lanes, self._cfg.word_bits
         we, word, lane = _mirrored_writes(m, cfg, self.i, self.written, lanes)
-        depth = cfg.width // lanes
-        attrs = {"ram_style": "distributed"} if depth <= DISTRIBUTED_DEPTH else _BLOCK_RAM
-        m.submodules.words = mem = memory.Memory(shape=unsigned(lanes * pw), depth=depth, init=[], attrs=attrs)
+        attrs = {"ram_style": right_memory_style(cfg, lanes, platform)}
+        m.submodules.words = mem = memory.Memory(shape=unsigned(lanes * pw), depth=cfg.width // lanes,
+                                                 init=[], attrs=attrs)
         wp = mem.write_port(granularity=pw)
         rp = mem.read_port()
         m.d.comb += [

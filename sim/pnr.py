@@ -106,6 +106,8 @@ class ECP5Platform(LatticePlatform):
 
     default_clk = "clk100"
     default_rst = "rst"
+    # The Right line memories stay in block RAM here (rtl.line_memory.DISTRIBUTED_DEPTH says why).
+    right_line_memory_style = "block"
     resources = []
     connectors = []
     device = package = speed = None   # per instance (BOARDS)

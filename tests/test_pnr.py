@@ -196,3 +196,27 @@ def test_entry_user_mistakes(tmp_path, args, match):
     lines = res.stderr.splitlines()
     assert len(lines) == 1 and lines[0].startswith("seeing-eye pnr: error: ") and match in lines[0]
     assert not (tmp_path / "x").exists()
+
+
+def test_ecp5_keeps_the_right_line_memories_in_block_ram():
+    """The Right line memory (32 words of a line's 20 pixels) is LUT RAM in the Verilog for any tool
+    (the XC4VFX60's RAMB16 budget, issue 17) and block RAM on the ECP5 platform (its board then is
+    the one that routed at 100 MHz, issue 15); the attribute reaches the RAM."""
+    from amaranth.back import rtlil
+
+    from rtl.line_memory import DISTRIBUTED_DEPTH, RightLineMemory, right_memory_style
+
+    for mode in ("paper", "segment"):
+        cfg = preset(mode)
+        assert cfg.width // cfg.lanes <= DISTRIBUTED_DEPTH
+        assert right_memory_style(cfg, cfg.lanes, None) == "distributed"
+        assert right_memory_style(cfg, cfg.lanes, pnr.make_platform(cfg)) == "block"
+    cfg = preset("paper")
+    assert right_memory_style(cfg, 5, None) == "block"  # 128 words: block RAM everywhere
+
+    class Odd:
+        right_line_memory_style = "registers"
+    with pytest.raises(ValueError, match="'registers'"):
+        right_memory_style(cfg, cfg.lanes, Odd())
+    assert 'ram_style "distributed"' in rtlil.convert(RightLineMemory(cfg))
+    assert 'ram_style "block"' in rtlil.convert(RightLineMemory(cfg), platform=pnr.make_platform(cfg))
