@@ -153,6 +153,79 @@ def test_a_lower_floor_beyond_an_edge_is_refused_not_taken():
     assert est.update(floor_map(near), ROWS, 6.1).source == "measured"
 
 
+def edge_map(cam, edge_m, drop_m, rows=ROWS):
+    """The floor up to ``edge_m`` ahead, then a floor ``drop_m`` lower (a stair's or a kerb's edge):
+    a ray past the rim meets the lower floor."""
+    d = floor_map(cam, rows)
+    _x, fwd, _h = cam.points(d, rows)
+    return np.where(fwd < edge_m, d, d * cam.height_m / (cam.height_m + drop_m)).astype(np.float32)
+
+
+def test_a_lower_floor_beyond_an_edge_is_a_level_not_a_tilt():
+    """Issue 16: the floor beyond a stair's edge, 0.45 m lower, far away, where the plane's tolerance
+    (0.4 px) is wide in height, drew a single plane into a compromise of the two floors, tilted along
+    the pitch-height trade-off. Fitted as a lower parallel level (one normal, two heights), the
+    walker's floor is found within a degree and 5 cm on noisy maps (0.3 px, 5 % wild values), and
+    the lower level is reported at its height; the single plane (``max_levels=0``) is off by up to
+    2 degrees and 9 cm on the same maps."""
+    worst_new, worst_old = [0.0, 0.0], [0.0, 0.0]
+    for pitch in (10.0, 18.0):
+        for edge in (5.0, 6.0):
+            cam = pose_camera(pitch)
+            for s in range(6):
+                d = noisy(edge_map(cam, edge, 0.45), np.random.default_rng(s))
+                new = fit_ground(d, ROWS, cam, GroundParams(), seed=s)
+                old = fit_ground(d, ROWS, cam, GroundParams(max_levels=0), seed=s)
+                assert new.ok and old.ok and not old.levels
+                assert any(abs(h - 2.05) <= 0.1 for h, _s, _n in new.levels), new.levels
+                for w, f in ((worst_new, new), (worst_old, old)):
+                    w[0] = max(w[0], abs(f.pitch_deg - pitch))
+                    w[1] = max(w[1], abs(f.height_m - 1.6))
+    assert worst_new[0] < 1.0 and worst_new[1] < 0.05, worst_new
+    assert worst_old[0] > 1.5 and worst_old[1] > 0.08, worst_old
+
+
+def test_a_level_floor_without_an_edge_has_no_other_level(rng):
+    """The floor's own noise (0.6 px, 5 % wild values) is not a lower level: a level's pixels must lie
+    below the plane by more than twice its tolerance, and beyond most of the floor; the fit is then
+    the single plane's."""
+    for pitch in (0.0, 10.0, 18.0):
+        cam = pose_camera(pitch)
+        d = noisy(floor_map(cam), rng, sigma=0.6)
+        f = fit_ground(d, ROWS, cam, seed=1)
+        assert f.ok and f.levels == (), f.levels
+        single = fit_ground(d, ROWS, cam, GroundParams(max_levels=0), seed=1)
+        assert (f.pitch_deg, f.roll_deg, f.height_m) == (single.pitch_deg, single.roll_deg, single.height_m)
+
+
+def test_the_floor_beyond_an_edge_gives_the_pitch_once_the_near_floor_has_left_the_view(rng):
+    """Issue 16, the stair on a bobbing head: once the floor in front of the edge has left the view,
+    the visible floor is the lower one, whose height is not the wearer's but whose normal is the
+    head's. Seen as a level beyond the near floor first, it then gives pitch and roll (``attitude``),
+    the height held, and follows the bobbing head (pitch 10 +- 4 degrees at 1.8 Hz); a plane at
+    another height (a compromise, a tread) is not taken for it: the estimate falls back."""
+    est = GroundEstimator(CAM, 10.0)
+    pitch = lambda k: 10.0 + 4.0 * math.sin(2 * math.pi * 1.8 * k / 10)  # noqa: E731
+    noise = lambda d: d + rng.normal(0, 0.2, d.shape).astype(np.float32)  # noqa: E731
+    for k in range(10):   # walking towards an edge 6 m ahead: the near floor and the lower one beyond
+        g = est.update(noise(edge_map(pose_camera(pitch(k)), 6.0 - 0.12 * k, 0.5)), ROWS, k / 10)
+        assert g.source == "measured"
+    assert est.low is not None and est.low[0] == pytest.approx(2.1, abs=0.1)
+    errs = []
+    for k in range(10, 40):
+        g = est.update(noise(floor_map(pose_camera(pitch(k), 0.0, 2.1))), ROWS, k / 10)
+        assert g.source == "attitude", g.reason
+        assert g.height_m == pytest.approx(1.6, abs=0.03) and "lower level" in g.reason
+        errs.append(abs(g.pitch_deg - pitch(k)))
+    assert max(errs) <= 0.5, max(errs)
+    assert g.as_dict()["source"] == "attitude" and g.confidence > 0
+    # a plane 0.3 m below the ground, not at the lower level's height: no pitch from it
+    before = est.x[0]
+    g = est.update(floor_map(pose_camera(pitch(40) + 3.0, 0.0, 1.9)), ROWS, 4.0)
+    assert g.source == "fallback" and g.pitch_deg == pytest.approx(before)
+    assert est.update(noise(floor_map(pose_camera(pitch(41)))), ROWS, 4.1).source == "measured"
+
+
 def test_a_sudden_change_of_pitch_is_taken_once_it_lasts():
     est = GroundEstimator(CAM, 10.0)
     for k in range(5):
