@@ -51,7 +51,7 @@ from .camera import Camera
 __all__ = ["GroundParams", "GroundFit", "GroundEstimate", "GroundEstimator", "fit_ground", "plane_to_pose",
            "SOURCES"]
 
-SOURCES = ("measured", "attitude", "fallback", "prior")
+SOURCES = ("measured", "fallback", "prior")
 
 
 @dataclass(frozen=True)
@@ -95,10 +95,6 @@ class GroundParams:
     relock_height_m: float = 0.1      # ... onto a ground at most this much higher or lower
     max_height_step_m: float = 0.1    # a measured height this far from the estimate is refused: the
                                       # floor beyond a stair's edge or a tread is a drop-off, not the ground
-    level_bin_m: float = 0.05         # other levels: the height histogram's bin ...
-    max_levels: int = 3               # ... at most this many, besides the plane fitted ...
-    level_support: float = 0.5        # ... each with this share of the pixels the ground needs
-    level_attitude: bool = True       # a refused plane at the lower level's height gives pitch and roll
     settle_frames: int = 5            # ... once this many measurements have been taken (the first
                                       # one, with no history, may be 10-15 cm off with a level camera)
 
@@ -124,7 +120,6 @@ class GroundFit:
     inliers: int = 0                                 # supporting pixels of the map
     candidates: int = 0                              # pixels of the map with a usable disparity
     support: float = 0.0                             # inliers / the grid's pixels
-    levels: tuple = ()   # other horizontal levels parallel to it: (height m, height sigma m, pixels), each
 
 
 @dataclass(frozen=True)
@@ -280,11 +275,7 @@ def fit_ground(disparity: np.ndarray, rows, cam: Camera, params: GroundParams | 
         if inl.sum() < 3:
             break
         coef, *_ = np.linalg.lstsq(A[inl], dv[inl], rcond=None)
-    levels = ()
-    if p.max_levels > 0:
-        coef, levels = _parallel_levels(coef, A, dv, tol, rr, rows, cam, p, need)
-    fit = _finish(coef, A, dv, tol, rr, rows, cam, p, n_cand, grid, need)
-    return dataclasses.replace(fit, levels=levels) if fit.ok else fit
+    return _finish(coef, A, dv, tol, rr, rows, cam, p, n_cand, grid, need)
 
 
 def plane_of(pitch_deg: float, roll_deg: float, height_m: float, cam: Camera) -> np.ndarray:
@@ -334,86 +325,6 @@ def _acquire(rr, dv, vv, uu, A, tol, rows, cam: Camera, p: GroundParams, rng, ne
     if coef is None:
         return GroundFit(False, "no floor plane through the v-disparity line")
     return coef
-
-
-def _parallel_levels(coef, A, dv, tol, rr, rows, cam: Camera, p: GroundParams, need: float):
-    """Lower horizontal levels parallel to the plane ``coef`` (the floor beyond a stair's edge, its
-    treads), and the plane refitted jointly with them: one normal, one height per level.
-
-    A level parallel to the floor at height ``H_k`` is the plane ``(H / H_k) coef``. Each candidate
-    height below the plane by more than ``max_height_step_m`` (on a ``level_bin_m`` grid) is scored
-    by the pixels within their tolerance of that level and not of the plane (the same tolerance as
-    the plane's own inliers, so far away, where a pixel's height is uncertain, the window is wide);
-    the best level with as many pixels as the ground needs, on 3 rows or more, is kept, and so on,
-    up to ``max_levels``. Then each pixel goes to the level that explains it best, and the shared
-    plane ``g`` and the levels' ratios ``l_k`` are refitted by alternating least squares
-    (``d = l_k A g``). Without the levels, the pixels of a lower floor that lie within the plane's
-    tolerance tilt the fit along the pitch-height trade-off (a compromise of the two floors).
-    Only *lower* levels: a surface above the floor in view is mostly walls and obstacles, which no
-    parallel plane models. Returns (coef, ((height m, sigma m, pixels), ...))."""
-    g = np.asarray(coef, dtype=np.float64)
-    H = plane_to_pose(*g, cam)[2]
-    if not np.isfinite(H):
-        return coef, ()
-    lam = [1.0]
-    m = A @ g
-    use = (m > p.min_disparity_px)
-    hs = np.arange(H + p.max_height_step_m, p.max_height_m, p.level_bin_m)
-    for _ in range(p.max_levels):
-        if not len(hs):
-            break
-        taken = np.zeros(len(dv), bool)
-        for l in lam:
-            taken |= np.abs(dv - l * m) <= tol
-        cand = use & ~taken & (m - dv > 2 * tol)   # below the plane beyond the noise's tail
-        if cand.sum() < need:
-            break
-        lk = H / hs                                            # (levels,)
-        hit = np.abs(dv[cand][None, :] - lk[:, None] * m[cand][None, :]) <= tol[cand][None, :]
-        score = hit.sum(axis=1)
-        k = int(np.argmax(score))
-        if score[k] < p.level_support * need or len(np.unique(rr[cand][hit[k]])) < 3:
-            break
-        sel = np.flatnonzero(cand)[hit[k]]
-        own = (np.abs(dv - m) <= tol) & (np.abs(dv - H / hs[k] * m) > tol)   # the plane's, not the level's
-        if own.sum() < 3 or not np.median(dv[sel]) < np.percentile(dv[own], 25):
-            # a lower level is seen beyond the edge of the walker's floor, farther than most of it;
-            # pixels among the floor's are its own noise (a wide disparity error), not a level
-            break
-        lam.append(float(np.dot(m[sel], dv[sel]) / np.dot(m[sel], m[sel])))
-        hs = hs[np.abs(hs - H / lam[-1]) > p.max_height_step_m]
-    if len(lam) == 1:
-        return coef, ()
-    lam = np.array(lam)
-    for _ in range(4):
-        m = A @ g
-        r = np.abs(dv[:, None] - np.outer(m, lam))
-        who = np.argmin(r, axis=1)
-        # a pixel within the tolerance of two levels (far away) tells nothing of which it is on
-        inl = ((r <= tol[:, None]).sum(axis=1) == 1) & (r[np.arange(len(dv)), who] <= tol)
-        if (inl & (who == 0)).sum() < 3:
-            return coef, ()
-        w = lam[who[inl]]
-        g, *_ = np.linalg.lstsq(A[inl] * w[:, None], dv[inl], rcond=None)
-        m = A @ g
-        for j in range(1, len(lam)):
-            s = inl & (who == j)
-            if s.sum() >= 3:
-                lam[j] = float(np.dot(m[s], dv[s]) / np.dot(m[s], m[s]))
-    m = A @ g
-    r = np.abs(dv[:, None] - np.outer(m, lam))
-    who = np.argmin(r, axis=1)
-    inl = r[np.arange(len(dv)), who] <= tol
-    H = plane_to_pose(*g, cam)[2]
-    levels = []
-    for j in range(1, len(lam)):
-        s = inl & (who == j)
-        n = int(s.sum())
-        if n < 3 or not lam[j] > 0:
-            continue
-        q = dv[s] / m[s]
-        levels.append((float(H / lam[j]), float(H / lam[j] ** 2 * np.std(q) / math.sqrt(n)), n))
-    return g, tuple(levels)
 
 
 def _finish(coef, A, dv, tol, rr, rows, cam: Camera, p: GroundParams, n_cand: int, grid: int, need: float):
@@ -480,7 +391,6 @@ class GroundEstimator:
         self.frames = 0
         self.prior_given = bool(prior_given)
         self.n_good = 0             # measurements taken since the filter (re)started
-        self.low: list | None = None  # the lower level beyond an edge: [height m, variance m^2, t s]
 
     def update(self, disparity, rows, t_s: float, map_col_step: int = 1) -> GroundEstimate:
         """One frame's map at time ``t_s`` (every ``map_col_step``-th image column): the estimate the
@@ -501,11 +411,6 @@ class GroundEstimator:
         if fit.ok:
             z = np.array([fit.pitch_deg, fit.roll_deg, fit.height_m])
             R = np.maximum(np.nan_to_num(np.array(fit.sigma), nan=1e9), self.r_floor) ** 2
-            # the walker's level among the parallel ones measured: the nearest to the estimate's height
-            for h, sh, _n in fit.levels:
-                if abs(h - self.x[2]) < abs(z[2] - self.x[2]):
-                    z[2] = h
-                    R[2] = max(sh, self.r_floor[2]) ** 2
             innov = z - self.x
             gate = np.abs(innov) <= p.gate_sigma * np.sqrt(self.P + R)
             if self.n_good >= p.settle_frames:
@@ -517,14 +422,9 @@ class GroundEstimator:
                 self.last_good_t = t_s
                 self.refused = []
                 self.n_good += 1
-                if fit.levels:
-                    h, sh, _n = max(fit.levels, key=lambda e: e[2])
-                    self._track_low(h, max(sh, self.r_floor[2]) ** 2, t_s, restart=True)
                 return self._estimate("measured", fit, "")
             # refused; a run of refusals that agree with each other restarts the filter
             self.refused.append((t_s, z, R))
-            lower = (p.level_attitude and bool(gate[0] and gate[1]) and self.n_good >= p.settle_frames
-                     and innov[2] > p.max_height_step_m and self._track_low(z[2], R[2], t_s))
             self.refused = [e for e in self.refused if e[0] > t_s - p.relock_s - 1e-9]
             span = self.refused[-1][0] - self.refused[0][0]
             zs = np.array([e[1] for e in self.refused])
@@ -540,39 +440,13 @@ class GroundEstimator:
             bad = [names[k] for k in range(3) if not gate[k]]
             reason = (f"measurement refused: {', '.join(bad)} {'jumps' if len(bad) > 1 else 'jumps'} "
                       f"beyond {p.gate_sigma:g} sigma of the last estimate")
-            if lower:
-                # the floor beyond a stair's edge or a kerb, the walker's own floor out of view: a
-                # plane parallel to the ground, so its pitch and roll are the head's (taken), its
-                # height not the wearer's (held)
-                K = self.P[:2] / (self.P[:2] + R[:2])
-                self.x[:2] = self.x[:2] + K * innov[:2]
-                self.P[:2] = (1 - K) * self.P[:2]
-                return self._estimate("attitude", fit, f"height held: the plane measured is a lower "
-                                                       f"level, {innov[2]:.2f} m below the ground")
         source = "prior" if self.last_good_t is None else "fallback"
         return self._estimate(source, fit, reason)
-
-    def _track_low(self, h: float, r: float, t_s: float, restart: bool = False) -> bool:
-        """The lower level's height (the floor beyond an edge), a static level like the ground:
-        a random walk of the head's height rate, capped as the ground's is. True when ``h`` (variance
-        ``r``) agrees with it (and it is updated); a level seen in an accepted measurement that does
-        not agree replaces it (``restart``)."""
-        p = self.p
-        if self.low is not None:
-            hl, pl, tl = self.low
-            pl = min(pl + (self.q[2] * (t_s - tl)) ** 2, self.p_cap[2])
-            if abs(h - hl) <= p.gate_sigma * math.sqrt(pl + r):
-                k = pl / (pl + r)
-                self.low = [hl + k * (h - hl), (1 - k) * pl, t_s]
-                return True
-        if restart:
-            self.low = [h, r, t_s]
-        return False
 
     def _estimate(self, source: str, fit: GroundFit, reason: str) -> GroundEstimate:
         p_full = self.p.full_support
         pitch, roll, height = (float(v) for v in self.x)
         age = 0.0 if self.last_good_t is None or source == "measured" else self.last_t - self.last_good_t
-        conf = float(min(1.0, fit.support / p_full)) if source in ("measured", "attitude") else 0.0
+        conf = float(min(1.0, fit.support / p_full)) if source == "measured" else 0.0
         return GroundEstimate(pitch, roll, height, _horizon(pitch, self.cam), conf, source, reason,
                               fit.inliers, float(age), fit)
