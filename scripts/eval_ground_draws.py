@@ -1,0 +1,120 @@
+"""Issue 16's judging set over several draws of the ground estimate's RANSAC seed.
+
+The ground estimate seeds its RANSAC with the frame number (:class:`warner.ground.GroundEstimator`),
+so one evaluation is one draw. On the golden segment matcher's stair maps that draw alone moves a
+stair's lead by up to 3 s (warned or not) and its median time-to-impact error from 5 % to 79 %
+(2026-12-21, session 7, docs/warning.md): a change judged on one draw is judged on noise. This runs
+the warner as it is on each draw (``--draws``: RANSAC seed offsets) and prints, per sequence, every
+draw's lead, median TTI error and false warnings, and a summary over the stair runs.
+
+Cached maps only (``--cache``, as ``seeing-eye warn --evaluate`` keeps them); the segment set needs
+its maps there (they take hours to compute). Sequences (sequence seeds as ``--seed`` 12 / 16 give):
+segment: stair level, pitched, bobbing at 120, stair bobbing at 160, corridor pitched at 120 (201
+frames) and at 160 (first 100 frames); truth: corridor, stair, bin, person, doorway with the level,
+pitched and bobbing heads at 120 and 160 (no doorway at 160).
+
+    .venv/bin/python scripts/eval_ground_draws.py --matcher segment --draws 0,1000,2000,3000,4000,5000
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+
+import warner.ground as ground  # noqa: E402
+from warner.evaluate import EVAL_DURATIONS, _pool, disparity_maps, load_sequence, run_chain, score  # noqa: E402
+from warner.obstacles import DetectorParams  # noqa: E402
+
+SEGMENT = [("step", "level", 120, None), ("step", "pitched", 120, None), ("step", "bobbing", 120, None),
+           ("step", "bobbing", 160, None), ("corridor", "pitched", 120, None), ("corridor", "pitched", 160, 100)]
+TRUTH = [(sc, hd, s, None) for s in (120, 160) for hd in ("level", "pitched", "bobbing")
+         for sc in ("corridor", "step", "bin", "person", "doorway") if not (s == 160 and sc == "doorway")]
+
+
+def run(matcher: str, offset: int, cache: str) -> list:
+    """One draw: every sequence of the set through the chain, the RANSAC seeds offset by ``offset``."""
+    init = ground.GroundEstimator.__init__
+
+    def seeded(self, *a, **kw):
+        init(self, *a, **kw)
+        self.frames = offset          # the RANSAC seed of frame k is frames + k
+
+    ground.GroundEstimator.__init__ = seeded
+    try:
+        out = []
+        for sc, hd, s, mf in SEGMENT if matcher == "segment" else TRUTH:
+            seq = load_sequence(sc, s, 10.0, 4, cache, None, mf, EVAL_DURATIONS.get((sc, 10.0)), head=hd,
+                                images=matcher != "truth")
+            maps, _ = disparity_maps(seq, matcher, cache)
+            r = score(seq, run_chain(seq, maps, DetectorParams(rule="robust")))
+            r.update(matcher=matcher, head=hd, seed=s, draw=offset)
+            out.append(r)
+        return out
+    finally:
+        ground.GroundEstimator.__init__ = init
+
+
+def report(rows: list) -> str:
+    lines = []
+    by = {}
+    for r in rows:
+        by.setdefault((r["scene"], r["head"], r["seed"]), []).append(r)
+    stairs = []
+    for (sc, hd, s), rs in by.items():
+        pe = np.concatenate([r["ground"]["pitch_err_deg"] for r in rs])
+        he = np.concatenate([r["ground"]["height_err_cm"] for r in rs])
+        cells = [f"{sc} {hd} {s}", f"false {[r['false_warnings'] for r in rs]}",
+                 f"ground {np.median(pe):.2f}/{np.percentile(pe, 95):.1f} deg {np.median(he):.1f}/"
+                 f"{np.percentile(he, 95):.0f} cm"]
+        if rs[0]["hazards"]:
+            hz = [r["hazards"][0] for r in rs]
+            leads = [h["lead_s"] or 0.0 for h in hz]
+            tti = [100 * float(np.median(h["tti_errors"])) if h["tti_errors"] else float("nan") for h in hz]
+            if sc == "step":
+                stairs += [(lv, t, r["false_warnings"]) for lv, t, r in zip(leads, tti, rs)]
+            cells[1:1] = ["lead " + " ".join(f"{v:.2f}" for v in leads),
+                          "TTI % " + " ".join(f"{v:.0f}" for v in tti)]
+        lines.append(" | ".join(cells))
+    if stairs:
+        L, T, F = (np.array(v) for v in zip(*stairs))
+        lines.append(f"stairs, {len(L)} runs: warned >= 2 s {int((L >= 2).sum())}, >= 3 s {int((L >= 3).sum())}, "
+                     f"median lead {np.median(L):.2f} s, median of the runs' TTI errors {np.nanmedian(T):.1f} %, "
+                     f"runs with TTI error <= 15 % {int((T <= 15).sum())}, false warnings {int(F.sum())}")
+    if rows and rows[0]["matcher"] == "truth":
+        for s in (120, 160):
+            for hd in ("level", "pitched", "bobbing"):
+                for d in sorted({r["draw"] for r in rows}):
+                    rs = [r for r in rows if r["seed"] == s and r["head"] == hd and r["draw"] == d]
+                    if rs:
+                        p = _pool(rs)
+                        lines.append(f"pooled {s} {hd} draw {d}: {p['warned_2s']}/{p['in_path']} warned >= 2 s, "
+                                     f"median lead {p['median_lead_s']:.2f} s, TTI {100 * p['median_tti_err']:.1f} %, "
+                                     f"false/min {p['all_false_per_min']:.1f}")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--matcher", choices=("segment", "truth"), default="segment")
+    ap.add_argument("--draws", default="0", help="RANSAC seed offsets, comma-separated (0: the warner as it runs)")
+    ap.add_argument("--cache", default="build/warn-cache")
+    ap.add_argument("--json", help="write every sequence's result here")
+    a = ap.parse_args(argv)
+    rows = []
+    for off in (int(x) for x in a.draws.split(",")):
+        rows += run(a.matcher, off, a.cache)
+    print(report(rows))
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump(rows, f)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
