@@ -32,7 +32,8 @@ from warner.evaluate import EVAL_DURATIONS, _pool, disparity_maps, load_sequence
 from warner.obstacles import DetectorParams  # noqa: E402
 
 SEGMENT = [("step", "level", 120, None), ("step", "pitched", 120, None), ("step", "bobbing", 120, None),
-           ("step", "bobbing", 160, None), ("corridor", "pitched", 120, None), ("corridor", "pitched", 160, 100)]
+           ("step", "bobbing", 160, None), ("corridor", "pitched", 120, None),
+           ("corridor", "pitched", 160, 100)]
 TRUTH = [(sc, hd, s, None) for s in (120, 160) for hd in ("level", "pitched", "bobbing")
          for sc in ("corridor", "step", "bin", "person", "doorway") if not (s == 160 and sc == "doorway")]
 
@@ -83,8 +84,9 @@ def report(rows: list) -> str:
         lines.append(" | ".join(cells))
     if stairs:
         L, T, F = (np.array(v) for v in zip(*stairs))
-        lines.append(f"stairs, {len(L)} runs: warned >= 2 s {int((L >= 2).sum())}, >= 3 s {int((L >= 3).sum())}, "
-                     f"median lead {np.median(L):.2f} s, median of the runs' TTI errors {np.nanmedian(T):.1f} %, "
+        lines.append(f"stairs, {len(L)} runs: warned >= 2 s {int((L >= 2).sum())}, "
+                     f">= 3 s {int((L >= 3).sum())}, median lead {np.median(L):.2f} s, "
+                     f"median of the runs' TTI errors {np.nanmedian(T):.1f} %, "
                      f"runs with TTI error <= 15 % {int((T <= 15).sum())}, false warnings {int(F.sum())}")
     if rows and rows[0]["matcher"] == "truth":
         for s in (120, 160):
@@ -93,8 +95,9 @@ def report(rows: list) -> str:
                     rs = [r for r in rows if r["seed"] == s and r["head"] == hd and r["draw"] == d]
                     if rs:
                         p = _pool(rs)
-                        lines.append(f"pooled {s} {hd} draw {d}: {p['warned_2s']}/{p['in_path']} warned >= 2 s, "
-                                     f"median lead {p['median_lead_s']:.2f} s, TTI {100 * p['median_tti_err']:.1f} %, "
+                        lines.append(f"pooled {s} {hd} draw {d}: {p['warned_2s']}/{p['in_path']} "
+                                     f"warned >= 2 s, median lead {p['median_lead_s']:.2f} s, "
+                                     f"TTI {100 * p['median_tti_err']:.1f} %, "
                                      f"false/min {p['all_false_per_min']:.1f}")
     return "\n".join(lines)
 
@@ -102,7 +105,8 @@ def report(rows: list) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--matcher", choices=("segment", "truth"), default="segment")
-    ap.add_argument("--draws", default="0", help="RANSAC seed offsets, comma-separated (0: the warner as it runs)")
+    ap.add_argument("--draws", default="0",
+                    help="RANSAC seed offsets, comma-separated (0: the warner as it runs)")
     ap.add_argument("--cache", default="build/warn-cache")
     ap.add_argument("--json", help="write every sequence's result here")
     a = ap.parse_args(argv)

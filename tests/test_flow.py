@@ -231,8 +231,8 @@ def test_synth_report_fields_and_percentages(smoother_yosys, tmp_path):
                 "lut_levels", "carry_chain", "fits", "blocks"):
         assert key in rep, key
     assert rep["device"] == "xc4vfx60" and rep["fits"] is True
-    assert rep["capacity"] == {"LUT4": 50560, "LUT4_ram": 25280, "FF": 50560, "RAMB16": 232, "DSP48": 128, "MUXF": 50560,
-                               "MUXF5": 25280, "MUXFX": 25280, "IO": 352}
+    assert rep["capacity"] == {"LUT4": 50560, "LUT4_ram": 25280, "FF": 50560, "RAMB16": 232, "DSP48": 128,
+                               "MUXF": 50560, "MUXF5": 25280, "MUXFX": 25280, "IO": 352}
     assert rep["RAMB16"] == 1 and 50 < rep["LUT4"] < 1000 and 50 < rep["FF"] < 1000  # the ROM, a pipeline
     for k in ("LUT4", "FF", "RAMB16", "DSP48", "MUXF"):
         assert rep["percent"][k] == round(100 * rep[k] / rep["capacity"][k], 2)
@@ -245,8 +245,8 @@ def test_synth_report_fields_and_percentages(smoother_yosys, tmp_path):
 
 def test_synth_fails_with_status_1_when_a_resource_exceeds_the_device(smoother_yosys, tmp_path, capsys,
                                                                       monkeypatch):
-    tiny = {"LUT4": 10, "LUT4_ram": 10**6, "FF": 10**6, "RAMB16": 0, "DSP48": 128, "MUXF": 10**6, "MUXF5": 10**6,
-            "MUXFX": 10**6, "IO": 352}
+    tiny = {"LUT4": 10, "LUT4_ram": 10**6, "FF": 10**6, "RAMB16": 0, "DSP48": 128, "MUXF": 10**6,
+            "MUXF5": 10**6, "MUXFX": 10**6, "IO": 352}
     monkeypatch.setattr("sim.synth.synthesize", _fake(smoother_yosys))
     monkeypatch.setattr(flow, "capacity", lambda package="ff672": tiny)
     out = tmp_path / "s"
