@@ -314,7 +314,9 @@ def paper_section(res: dict) -> list:
                      f"{hw['DSP48']} | {share:.1f} % | {1000 * fps / hw['LUT4']:.3f} |")
     parts += ["", f"The one-engine row: {PAPER_ONE_ENGINE['source']}. A mode's cycles are its last `rtl` run",
               "(`--parts rtl --modes MODE`), its resources the last `make synth MODE=mode "
-              "OUT=build/synth-MODE`."]
+              "OUT=build/synth-MODE`. LUT4 counts the LUTs of LUT RAM too (`synth` since 2026-12-21, "
+              "when the Right line memories moved into LUT RAM); the one-engine row counts logic LUTs "
+              "only."]
     return parts
 
 
