@@ -277,8 +277,7 @@ def capacity(package: str = "ff672") -> dict:
 def _counts(res: dict) -> dict:
     cells = res["cells"]
     return {"LUT4": res["LUT4"], "LUT4_ram": res["LUT4_ram"], "FF": res["FF"], "RAMB16": res["RAMB16"],
-            "DSP48": res["DSP48"],
-            "MUXF": res["MUXF"], "MUXF5": cells.get("MUXF5", 0),
+            "DSP48": res["DSP48"], "MUXF": res["MUXF"], "MUXF5": cells.get("MUXF5", 0),
             "MUXFX": sum(cells.get(c, 0) for c in ("MUXF6", "MUXF7", "MUXF8")), "IO": io_cells(cells)}
 
 
