@@ -71,7 +71,6 @@ class DetectorParams:
     depth_jump_px: float = 1.5        # ... and at least this many pixels
     close_px: int = 7                 # closing that joins the pieces of one surface across holes
     rim_rows: int = 2                 # a drop-off's edge: the floor within this many map rows below it
-    edge_row_bound: bool = True       # a drop-off's edge: no farther than its floor row's ground distance
     col_step: int = 2                 # the robust rule works on every col_step-th column (the map's
                                       # rows are every 4th line already; 2 columns still resolve 1 cm at 1 m)
 
@@ -463,12 +462,6 @@ def _robust_regions(df, rows, cols, cam: Camera, p: DetectorParams, step: int, c
             # per column the nearest floor row below the rim; the edge is the 25th percentile of them
             first = np.argmax(ok, axis=0)
             dist_cols = fb_[first, np.arange(len(ccol))][at_rim]
-            if p.edge_row_bound:
-                # a floor pixel lies on its row's ray: it is no farther than where that ray meets the
-                # ground (the segment matcher gives the rim row the lower surface's disparity)
-                rb = rows[np.minimum(lo + 1 + first, d.shape[0] - 1)][at_rim]
-                cb = cols[ccol][at_rim] if cam.roll_deg else None
-                dist_cols = np.minimum(dist_cols, cam.floor_distance(rb, cb))
             det.distance_m = float(np.percentile(dist_cols, 25))
             det.bounded = False
         else:

@@ -34,7 +34,6 @@ class TrackerParams:
     max_closing_m_s: float = 3.0   # faster: not a walking approach, the fit is not trusted
     gate_m: float = 0.5
     gate_rel: float = 0.25
-    motion_gate: bool = True       # a track with a fitted motion takes only detections that motion allows
 
 
 @dataclass
@@ -52,7 +51,6 @@ class Track:
     coasting: bool = False
     confirmed: bool = False
     kinds: dict = field(default_factory=dict)
-    scatter: float | None = None   # robust scatter of the distances about the fitted line
 
     @property
     def x_m(self) -> float:
@@ -137,12 +135,6 @@ class Tracker:
                 if (d.kind == "drop-off") != fam_tr:
                     continue
                 gz = p.gate_m + p.gate_rel * max(zp, 0.0)
-                if p.motion_gate and tr.scatter is not None:
-                    # a track with a fitted motion: a detection must be where that motion puts it,
-                    # within the track's own scatter and what a walking approach can change in the
-                    # time since it was last seen (a region at another distance is another object)
-                    gz = min(gz, p.gate_m + p.significance * tr.scatter
-                             + p.max_closing_m_s * max(t - tr.last_t, 0.0))
                 dz, dx = abs(d.distance_m - zp), abs(d.x_m - xp)
                 if dz <= gz and dx <= p.gate_m + 0.1 * max(zp, 0.0):
                     pairs.append((dz / gz + dx / (p.gate_m + 0.1 * max(zp, 0.0)), ti, di))
@@ -221,7 +213,6 @@ class Tracker:
         ts = np.array([hh[0] for hh in tr.history])
         zs = np.array([hh[1] for hh in tr.history])
         tr.slope = None
-        tr.scatter = None
         tr.tti_s = math.inf
         tr.distance_m = d.distance_m
         if len(ts) >= p.min_fit_points and ts[-1] - ts[0] >= p.min_fit_span_s - 1e-9:
@@ -232,7 +223,7 @@ class Tracker:
             scatter = max(1.4826 * float(np.median(np.abs(resid - np.median(resid)))), p.min_scatter_m)
             se = scatter / math.sqrt(float(np.sum((ts - ts.mean()) ** 2)))
             if closing <= p.max_closing_m_s:
-                tr.slope, tr.intercept_t, tr.scatter = slope, icpt, scatter
+                tr.slope, tr.intercept_t = slope, icpt
                 tr.distance_m = max(icpt + slope * t, 0.0)
                 if closing >= max(p.min_closing_m_s, p.significance * se):
                     tr.tti_s = tr.distance_m / closing
