@@ -157,6 +157,27 @@ def test_drop_off_edge_from_the_floors_disparity_not_the_ground_estimate(pitch_e
         assert abs(off.floor_distance(CAM.project(0.0, 3.5, 0.0)[1]) - 3.5) > 0.04 * 3.5
 
 
+@pytest.mark.parametrize("height_error", [0.0, -0.08, 0.08])
+def test_drop_off_edge_when_the_rim_row_reads_the_lower_surface(height_error):
+    """A matcher that blurs the edge gives the floor row just before it a farther disparity (the
+    golden segment matcher gives it the next, lower disparity level; 8 % farther still passes as
+    floor). The edge is not read from that row alone: the floor rows further below calibrate the
+    ground's row distances, and the rim's floor pixel is no farther than its row's calibrated
+    distance. The ground's height may be off by 8 % (the level head's on a stair's approach)."""
+    rows = np.arange(0, 480, 4)
+    d = stair_map(CAM, 3.5, 0.6, rows)
+    fd = CAM.floor_distance(rows)
+    rim = int(np.flatnonzero(fd <= 3.5)[0])            # the floor's farthest map row
+    d[rim] = d[rim] / 1.08
+    ground = dataclasses.replace(CAM, height_m=CAM.height_m * (1 + height_error))
+    (dr,) = [x for x in detect(d, ground, rows).detections if x.kind == "drop-off"]
+    assert dr.in_path and not dr.bounded
+    # no farther than the edge (+3 %), no nearer than the next floor row (with the ground 8 % low
+    # the blurred row fails the floor test and the next row is the edge's)
+    assert fd[rim + 1] - 0.02 <= dr.distance_m <= 3.5 * 1.03
+    assert fd[rim] * 1.08 > 3.5 * 1.05   # what the rim row's disparity alone gives
+
+
 def test_drop_off_beyond_the_view_is_only_bounded():
     """No floor below the region's rim in view (the edge has left the bottom of the image): the
     distance is the bottom row's floor distance, an upper bound."""

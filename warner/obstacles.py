@@ -462,6 +462,17 @@ def _robust_regions(df, rows, cols, cam: Camera, p: DetectorParams, step: int, c
             # per column the nearest floor row below the rim; the edge is the 25th percentile of them
             first = np.argmax(ok, axis=0)
             dist_cols = fb_[first, np.arange(len(ccol))][at_rim]
+            # the rim's floor pixel may carry the lower surface's disparity (a matcher blurs the
+            # discontinuity: the golden segment matcher gives the rim row the next disparity level).
+            # The floor rows further below calibrate the ground's row distances to the map
+            # (disparity distance over row distance: the ground's height and pitch errors); the
+            # rim's floor pixel is then no farther than its row's calibrated floor distance
+            scale = _floor_row_scale(floor, fwd, lo + 1 + first, ccol, at_rim,
+                                     rows, cols, cam, p.rim_rows)
+            if scale is not None:
+                rb = np.minimum(lo + 1 + first, d.shape[0] - 1)[at_rim]
+                fdr = cam.floor_distance(rows[rb], cols[ccol[at_rim]] if cam.roll_deg else None)
+                dist_cols = np.minimum(dist_cols, scale * fdr)
             det.distance_m = float(np.percentile(dist_cols, 25))
             det.bounded = False
         else:
@@ -473,6 +484,27 @@ def _robust_regions(df, rows, cols, cam: Camera, p: DetectorParams, step: int, c
         labels[sel] = det.label
         dets.append(det)
     return FrameDetections(dets, labels, rows, classes, corridor)
+
+
+def _floor_row_scale(floor, fwd, first_row, ccol, at_rim, rows, cols_img, cam: Camera, rim_rows: int):
+    """Median of (disparity distance / the ground's floor distance of the row) over the floor pixels
+    2 .. 2 * rim_rows + 1 map rows below each column's first floor row under a drop-off's rim (the
+    columns ``ccol`` where ``at_rim``): how far the map's floor lies beyond the ground's, there.
+    None with fewer than 3 such pixels."""
+    n = floor.shape[0]
+    out = []
+    for k in range(2, 2 + 2 * rim_rows):
+        r = first_row + k
+        inside = r < n
+        r = np.minimum(r, n - 1)
+        fl = floor[r, ccol] & inside & at_rim
+        if not fl.any():
+            continue
+        fd = cam.floor_distance(rows[r[fl]], cols_img[ccol[fl]] if cam.roll_deg else None)
+        out.append(fwd[r[fl], ccol[fl]] / fd)
+    ratios = np.concatenate(out) if out else np.zeros(0)
+    ratios = ratios[np.isfinite(ratios)]
+    return float(np.median(ratios)) if len(ratios) >= 3 else None
 
 
 def _floor_resumes_nearer(sel, floor, fwd, rows, cols_img, cam: Camera) -> bool:
