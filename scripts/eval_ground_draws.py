@@ -1,6 +1,6 @@
 """Issue 16's judging set over several draws of the ground estimate's RANSAC seed.
 
-The ground estimate seeds its RANSAC with the frame number (:class:`warner.ground.GroundEstimator`),
+The ground estimate seeds its RANSAC with the frame number plus ``GroundParams.ransac_seed``,
 so one evaluation is one draw. On the golden segment matcher's stair maps that draw alone moves a
 stair's lead by up to 3 s (warned or not) and its median time-to-impact error from 5 % to 79 %
 (2026-12-21, session 7, docs/warning.md): a change judged on one draw is judged on noise. This runs
@@ -27,8 +27,8 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
-import warner.ground as ground  # noqa: E402
 from warner.evaluate import EVAL_DURATIONS, _pool, disparity_maps, load_sequence, run_chain, score  # noqa: E402
+from warner.ground import GroundParams  # noqa: E402
 from warner.obstacles import DetectorParams  # noqa: E402
 
 SEGMENT = [("step", "level", 120, None), ("step", "pitched", 120, None), ("step", "bobbing", 120, None),
@@ -39,26 +39,18 @@ TRUTH = [(sc, hd, s, None) for s in (120, 160) for hd in ("level", "pitched", "b
 
 
 def run(matcher: str, offset: int, cache: str) -> list:
-    """One draw: every sequence of the set through the chain, the RANSAC seeds offset by ``offset``."""
-    init = ground.GroundEstimator.__init__
-
-    def seeded(self, *a, **kw):
-        init(self, *a, **kw)
-        self.frames = offset          # the RANSAC seed of frame k is frames + k
-
-    ground.GroundEstimator.__init__ = seeded
-    try:
-        out = []
-        for sc, hd, s, mf in SEGMENT if matcher == "segment" else TRUTH:
-            seq = load_sequence(sc, s, 10.0, 4, cache, None, mf, EVAL_DURATIONS.get((sc, 10.0)), head=hd,
-                                images=matcher != "truth")
-            maps, _ = disparity_maps(seq, matcher, cache)
-            r = score(seq, run_chain(seq, maps, DetectorParams(rule="robust")))
-            r.update(matcher=matcher, head=hd, seed=s, draw=offset)
-            out.append(r)
-        return out
-    finally:
-        ground.GroundEstimator.__init__ = init
+    """One draw: every sequence of the set through the chain, the RANSAC seeds offset by ``offset``
+    (``GroundParams.ransac_seed``)."""
+    params = GroundParams(ransac_seed=offset)
+    out = []
+    for sc, hd, s, mf in SEGMENT if matcher == "segment" else TRUTH:
+        seq = load_sequence(sc, s, 10.0, 4, cache, None, mf, EVAL_DURATIONS.get((sc, 10.0)), head=hd,
+                            images=matcher != "truth")
+        maps, _ = disparity_maps(seq, matcher, cache)
+        r = score(seq, run_chain(seq, maps, DetectorParams(rule="robust"), ground_params=params))
+        r.update(matcher=matcher, head=hd, seed=s, draw=offset)
+        out.append(r)
+    return out
 
 
 def report(rows: list) -> str:

@@ -232,3 +232,25 @@ def test_a_map_of_every_second_column_gives_the_same_ground(rng):
     assert full.ok and half.ok
     assert (half.pitch_deg, half.roll_deg, half.height_m) == (full.pitch_deg, full.roll_deg, full.height_m)
     assert half.pitch_deg == pytest.approx(12.0, abs=0.3) and half.height_m == pytest.approx(1.5, abs=0.03)
+
+
+def test_ransac_seed_offsets_every_frames_draw(rng, monkeypatch):
+    """``GroundParams.ransac_seed`` = s seeds frame k's RANSAC with s + k (the default, 0, is the
+    warner as it always ran): another draw of the same frames, for scripts/eval_ground_draws.py."""
+    import warner.ground as ground
+
+    d = floor_map(pose_camera(12.0, 2.0, 1.5))
+    maps = [d + rng.normal(0, 0.3, d.shape).astype(np.float32) for _ in range(3)]
+    first = GroundEstimator(CAM, 10.0, GroundParams(ransac_seed=7)).update(maps[0], ROWS, 0.0).measured
+    assert first.ok and first == fit_ground(maps[0], ROWS, CAM, seed=7)  # frame 0: no prediction yet
+    seeds, fit = [], ground.fit_ground
+    monkeypatch.setattr(ground, "fit_ground",
+                        lambda *a, seed, **kw: seeds.append(seed) or fit(*a, seed=seed, **kw))
+    for s in (0, 7):
+        est = GroundEstimator(CAM, 10.0, GroundParams(ransac_seed=s))
+        for k, m in enumerate(maps):
+            est.update(m, ROWS, k / 10.0)
+    assert seeds == [0, 1, 2, 7, 8, 9]
+    for bad in (-1, 1.5, "0"):
+        with pytest.raises(ValueError, match="ransac_seed"):
+            GroundParams(ransac_seed=bad)

@@ -97,6 +97,8 @@ class GroundParams:
                                       # floor beyond a stair's edge or a tread is a drop-off, not the ground
     settle_frames: int = 5            # ... once this many measurements have been taken (the first
                                       # one, with no history, may be 10-15 cm off with a level camera)
+    ransac_seed: int = 0              # frame k's RANSAC is seeded with ransac_seed + k (another value
+                                      # is another draw: scripts/eval_ground_draws.py judges over several)
 
     def __post_init__(self):
         if not (isinstance(self.col_step, int) and self.col_step >= 1):
@@ -105,6 +107,8 @@ class GroundParams:
             raise ValueError(f"bin_px must be positive, not {self.bin_px!r}")
         if not 0 < self.min_height_m < self.max_height_m:
             raise ValueError(f"height range {self.min_height_m!r}..{self.max_height_m!r} m is empty")
+        if not (isinstance(self.ransac_seed, int) and self.ransac_seed >= 0):
+            raise ValueError(f"ransac_seed must be a non-negative integer, not {self.ransac_seed!r}")
 
 
 @dataclass(frozen=True)
@@ -404,7 +408,7 @@ class GroundEstimator:
         predicted = None
         if self.last_good_t is not None or self.prior_given:
             predicted = tuple(self.x) + tuple(np.sqrt(self.P))
-        fit = fit_ground(disparity, rows, self.cam, p, seed=self.frames, predicted=predicted,
+        fit = fit_ground(disparity, rows, self.cam, p, seed=p.ransac_seed + self.frames, predicted=predicted,
                          map_col_step=map_col_step)
         self.frames += 1
         reason = fit.why
