@@ -10,6 +10,7 @@ to a text file; the record is parsed and each line compared with :func:`golden.f
 
 from __future__ import annotations
 
+import dataclasses
 import shutil
 import subprocess
 import threading
@@ -23,7 +24,7 @@ from golden.config import Config
 from golden.frame import match_frame
 from rtl.top import output_layout
 
-from .hdl import LINT_WAIVERS, ROOT, SimSettings, SimulatorMissing, build, tool_env, write_verilog
+from .hdl import LINT_WAIVERS, ROOT, SimSettings, SimulatorMissing, build, cached_verilog, tool_env
 from .host_model import HostedTop
 
 __all__ = ["CosimRecord", "prepare", "run", "parse", "check"]
@@ -55,7 +56,10 @@ def prepare(cfg: Config, left: np.ndarray, right: np.ndarray, workdir: Path) -> 
     for name, img in (("left", left), ("right", right)):
         (workdir / f"{name}.hex").write_text("\n".join(f"{v:02x}" for v in img.reshape(-1)) + "\n")
     # the Top with one host generator per line engine (issue 17), as one module
-    dut = write_verilog(HostedTop(cfg), "seeing_eye_cosim", workdir)
+    # (elaborated once per configuration and design sources, build/verilog/: sim.hdl.cached_verilog)
+    dut = workdir / "seeing_eye_cosim.v"
+    dut.write_text(cached_verilog(lambda: HostedTop(cfg), "seeing_eye_cosim",
+                                  ["HostedTop", dataclasses.asdict(cfg)]))
     return [dut, HARNESS]
 
 

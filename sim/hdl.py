@@ -38,7 +38,8 @@ from cocotb_tools.runner import get_results
 __all__ = ["ROOT", "BUILD", "MODELS", "RUNS", "SIMULATORS", "SIMULATOR_EXE", "verilog", "write_verilog",
            "icarus_source", "tool_env", "check_simulator", "waves_requested", "SimSettings", "Model",
            "SimRun", "model_key", "build", "run_cocotb", "run_folder", "LINT_WAIVERS", "lint",
-           "SimulatorMissing", "strip_initial_values", "random_init_plusargs"]
+           "SimulatorMissing", "strip_initial_values", "random_init_plusargs", "VERILOG_CACHE",
+           "cached_verilog", "design_source_hash"]
 
 ROOT = Path(__file__).resolve().parent.parent
 BUILD = ROOT / "build"
@@ -105,6 +106,48 @@ def write_verilog(component, name: str, folder: Path) -> Path:
     path = folder / f"{name}.v"
     path.write_text(verilog(component, name))
     return path
+
+
+#: the elaborated-Verilog cache (:func:`cached_verilog`), under build/
+VERILOG_CACHE = _without_spaces(BUILD / "verilog")
+#: the packages whose Python source can change what a design elaborates to
+_DESIGN_PACKAGES = ("rtl", "sim", "golden")
+
+
+def design_source_hash() -> str:
+    """A hash of every ``.py`` file under rtl/, sim/ and golden/ and of the Amaranth version: any edit
+    to the code a design is elaborated from changes it (hashed anew at each call, a few ms)."""
+    h = hashlib.sha256(metadata.version("amaranth").encode())
+    for pkg in _DESIGN_PACKAGES:
+        for path in sorted((ROOT / pkg).rglob("*.py")):
+            h.update(b"\0" + str(path.relative_to(ROOT)).encode() + b"\0" + path.read_bytes())
+    return h.hexdigest()
+
+
+def cached_verilog(make, name: str, key) -> str:
+    """:func:`verilog` of ``make()`` (an Amaranth component), top module ``name``, elaborated once per
+    ``key`` (JSON-encodable, e.g. the class's name and the configuration, which together with the
+    design's sources must determine the component) and :func:`design_source_hash`, then read from
+    ``build/verilog/``. Elaborating the paper top takes some 20 s, the segment top 11 s; the default
+    suite simulates the segment top in some ten runs. Written atomically (a temporary file renamed),
+    so concurrent writers of one entry never leave a partial file. ``SEEING_EYE_VERILOG_CACHE=0``
+    elaborates every time."""
+    if os.environ.get("SEEING_EYE_VERILOG_CACHE", "1") == "0":
+        return verilog(make(), name)
+    digest = hashlib.sha256(json.dumps([name, key, design_source_hash()], sort_keys=True,
+                                       default=str).encode()).hexdigest()[:20]
+    path = VERILOG_CACHE / f"{name}-{digest}.v"
+    try:
+        return path.read_text()
+    except FileNotFoundError:
+        pass
+    text = verilog(make(), name)
+    VERILOG_CACHE.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}-", dir=VERILOG_CACHE)
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+    os.replace(tmp, path)
+    return text
 
 
 #: Yosys's time-0 trigger register: ``reg \$auto$verilog_backend.cc:N:dump_module$K = 0;``

@@ -150,3 +150,37 @@ def test_cocotb_rewrites_the_asserts_of_the_test_modules_only():
     rewritten = {n for n in ("test_line_engine.py", "cosim_test.py", "colorconv.py", "ga.py", "hdl.py")
                  if any(fnmatch.fnmatch(n, p) for p in patterns)}
     assert rewritten == {"test_line_engine.py", "cosim_test.py"}
+
+
+def test_cached_verilog_elaborates_once_per_key(monkeypatch):
+    """build/verilog/ (sim.hdl.cached_verilog): a second call with the same key reads the first's text
+    without elaborating; another key, or SEEING_EYE_VERILOG_CACHE=0, elaborates anew; the text equals
+    sim.hdl.verilog's."""
+    from amaranth.hdl import Module
+    from amaranth.lib import wiring
+    from amaranth.lib.wiring import In, Out
+
+    from sim.hdl import cached_verilog, verilog
+
+    class Inc(wiring.Component):
+        def __init__(self):
+            super().__init__({"a": In(8), "y": Out(8)})
+
+        def elaborate(self, platform):
+            m = Module()
+            m.d.comb += self.y.eq(self.a + 1)
+            return m
+
+    made = []
+
+    def make():
+        made.append(1)
+        return Inc()
+
+    token = uuid.uuid4().hex  # a fresh key per pytest run: the first call is a real elaboration
+    first = cached_verilog(make, "inc", ["Inc", token])
+    assert first == verilog(Inc(), "inc") and len(made) == 1
+    assert cached_verilog(make, "inc", ["Inc", token]) == first and len(made) == 1
+    assert cached_verilog(make, "inc", ["Inc", token, 2]) == first and len(made) == 2
+    monkeypatch.setenv("SEEING_EYE_VERILOG_CACHE", "0")
+    assert cached_verilog(make, "inc", ["Inc", token]) == first and len(made) == 3
