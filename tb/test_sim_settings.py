@@ -152,7 +152,7 @@ def test_cocotb_rewrites_the_asserts_of_the_test_modules_only():
     assert rewritten == {"test_line_engine.py", "cosim_test.py"}
 
 
-def test_cached_verilog_elaborates_once_per_key(monkeypatch):
+def test_cached_verilog_elaborates_once_per_key(monkeypatch, tmp_path):
     """build/verilog/ (sim.hdl.cached_verilog): a second call with the same key reads the first's text
     without elaborating; another key, or SEEING_EYE_VERILOG_CACHE=0, elaborates anew; the text equals
     sim.hdl.verilog's."""
@@ -160,7 +160,10 @@ def test_cached_verilog_elaborates_once_per_key(monkeypatch):
     from amaranth.lib import wiring
     from amaranth.lib.wiring import In, Out
 
+    from sim import hdl
     from sim.hdl import cached_verilog, verilog
+
+    monkeypatch.setattr(hdl, "VERILOG_CACHE", tmp_path / "verilog")
 
     class Inc(wiring.Component):
         def __init__(self):
@@ -182,5 +185,6 @@ def test_cached_verilog_elaborates_once_per_key(monkeypatch):
     assert first == verilog(Inc(), "inc") and len(made) == 1
     assert cached_verilog(make, "inc", ["Inc", token]) == first and len(made) == 1
     assert cached_verilog(make, "inc", ["Inc", token, 2]) == first and len(made) == 2
+    assert len(list((tmp_path / "verilog").glob("inc-*.v"))) == 2
     monkeypatch.setenv("SEEING_EYE_VERILOG_CACHE", "0")
     assert cached_verilog(make, "inc", ["Inc", token]) == first and len(made) == 3
