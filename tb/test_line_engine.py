@@ -242,7 +242,8 @@ async def setup(dut):
 
 
 async def run_lines(dut, ys, seeded_first=False, gap=0, corrupt=False, reload=True):
-    """Match lines ``ys`` in order (a segment chain seeds each from the one before); check each."""
+    """Match lines ``ys`` in order (a segment chain seeds each from the one before); check each.
+    ``corrupt``: the first line's record is also compared with a corrupted golden trace, which must fail."""
     cfg = env_config()
     frame_seed = env_seed()
     sl, sr, il, ir = demo_lines(cfg)
@@ -258,8 +259,17 @@ async def run_lines(dut, ys, seeded_first=False, gap=0, corrupt=False, reload=Tr
             await load_line(dut, cfg, sl[y], sr[y])
         await run_line(dut, cfg, y, seeded, frame_seed, limit=400_000 * (gap + 1))
         got = await read_results(dut, cfg)
-        compare(y, got, res, 0, il[y], ir[y], cfg, corrupt=corrupt and j == len(ys) - 1,
-                prior=prev[0] if seeded and prev is not None else None)
+        prior = prev[0] if seeded and prev is not None else None
+        compare(y, got, res, 0, il[y], ir[y], cfg, prior=prior)
+        if corrupt and j == 0:
+            # the check means something: the same RTL record against a golden trace with one cost
+            # made one higher fails it, naming the divergence (no second simulation of the line)
+            try:
+                compare(y, got, res, 0, il[y], ir[y], cfg, corrupt=True, prior=prior)
+            except AssertionError as exc:
+                assert "first divergence" in str(exc), f"line {y}: the corrupted trace failed so: {exc}"
+            else:
+                raise AssertionError(f"line {y}: a corrupted golden cost passed the comparison")
         if cfg.algorithm == "segment" and gap == 0:  # the cycle model assumes the FIFO keeps ahead
             model = line_cycles(cfg, int(res.generations[0]), seeded)
             assert got["cycles"] == model, (f"line {y}: {got['cycles']} cycles, the cycle model "
@@ -277,10 +287,12 @@ if cocotb:
     @cocotb.test(timeout_time=60, timeout_unit="sec")
     async def check_real_lines(dut):
         """Real scan lines of the motorcycle pair, in order; every citizen's cost, the result and the
-        disparity equal the golden model's. Exactly one control state bit is set throughout."""
+        disparity equal the golden model's. Exactly one control state bit is set throughout. On the
+        first line the comparison is also shown to fail on a golden trace with one cost made wrong
+        (this was the separate check_checker_fails, which simulated the line a second time)."""
         await setup(dut)
         ys = env_json("ENGINE_LINES")
-        stats = await run_lines(dut, ys)
+        stats = await run_lines(dut, ys, corrupt=True)
         out = os.environ.get("ENGINE_STATS")
         if out:
             with open(out, "w") as f:
@@ -312,12 +324,6 @@ if cocotb:
         assert not int(dut.busy.value), "busy after reset"
         await FallingEdge(dut.clk)
         await run_lines(dut, [y], reload=False)
-
-    @cocotb.test(timeout_time=60, timeout_unit="sec", expect_fail=True)
-    async def check_checker_fails(dut):
-        """A deliberately wrong golden cost must make the comparison fail."""
-        await setup(dut)
-        await run_lines(dut, env_json("ENGINE_LINES")[:1], corrupt=True)
 
     @cocotb.test(timeout_time=60, timeout_unit="sec")
     async def check_one_hot_every_cycle(dut):
@@ -375,7 +381,7 @@ def engine_cfg(name: str) -> Config:
 
 
 #: The cocotb checks an Icarus case of the default suite runs (every one but check_one_hot_every_cycle).
-ICARUS_CHECKS = ["check_real_lines", "check_fifo_runs_empty", "check_reset_mid_line", "check_checker_fails"]
+ICARUS_CHECKS = ["check_real_lines", "check_fifo_runs_empty", "check_reset_mid_line"]
 
 CASES = [
     # (simulator, configuration, lines, cocotb tests): real lines of each mode and every check on
@@ -387,7 +393,7 @@ CASES = [
     # the paper GA's every line is 100 generations: the mode-independent checks that cost whole extra
     # lines (a starved FIFO, Python watching every cycle) run on segment and stop-small here, and on
     # paper in the slow suite
-    ("verilator", "paper", [10, 250], ["check_real_lines", "check_reset_mid_line", "check_checker_fails"]),
+    ("verilator", "paper", [10, 250], ["check_real_lines", "check_reset_mid_line"]),
     ("verilator", "segment", list(range(200, 210)), None),
     ("verilator", "stop-small", [25, 75], None),
     # Icarus: the paper GA through an early stop (its full 100 generations in the slow suite), and
