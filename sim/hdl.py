@@ -36,8 +36,9 @@ from amaranth.back import verilog as amaranth_verilog
 from cocotb_tools.runner import get_results
 
 __all__ = ["ROOT", "BUILD", "MODELS", "RUNS", "SIMULATORS", "SIMULATOR_EXE", "verilog", "write_verilog",
-           "icarus_source", "tool_env", "check_simulator", "waves_requested", "SimSettings", "Model",
-           "SimRun", "model_key", "build", "run_cocotb", "run_folder", "LINT_WAIVERS", "lint",
+           "icarus_source", "join_part_assigns", "tool_env", "check_simulator", "waves_requested",
+           "SimSettings", "Model", "SimRun", "model_key", "build", "run_cocotb", "run_folder",
+           "LINT_WAIVERS", "lint",
            "SimulatorMissing", "strip_initial_values", "random_init_plusargs", "VERILOG_CACHE",
            "cached_verilog", "design_source_hash"]
 
@@ -167,9 +168,72 @@ def icarus_source(text: str) -> str:
     ``always_comb`` that reads a constant part select sensitive to the whole vector, and on the top
     level those blocks re-triggered each other without end at the first cycle of an engine's OUT
     step: simulated time stopped. ``always @*`` has no such loop.)
+    Second, every net that Yosys drives in parts is driven by one concatenation
+    (:func:`join_part_assigns`), which makes Icarus about 16 times faster on the line engine.
     The design's own Verilog (what ``seeing-eye verilog`` writes for XST) is unchanged.
     """
-    return _TRIGGER.sub(lambda m: f"{m.group(0)}\n{m.group(1)}initial #0 {m.group(2)}= 1'b1;", text)
+    text = _TRIGGER.sub(lambda m: f"{m.group(0)}\n{m.group(1)}initial #0 {m.group(2)}= 1'b1;", text)
+    return join_part_assigns(text)
+
+
+#: ``assign NAME[hi:lo] = EXPR;`` or ``assign NAME[bit] = EXPR;`` (NAME plain or escaped)
+_PART_ASSIGN = re.compile(r"^(\s*)assign (\\\S+ |[A-Za-z_][\w$]*) ?\[(\d+)(?::(\d+))?\] = ([^;]+);$")
+#: a net's declaration, ``wire [W-1:0] NAME;`` (also ``output``/``input``; no range: one bit)
+_NET_DECL = re.compile(r"^\s*(?:wire|output|input)\s+(?:signed\s+)?(?:\[(\d+):(\d+)\]\s+)?"
+                       r"(\\\S+ |[A-Za-z_][\w$]*)\s*;$")
+
+
+def join_part_assigns(text: str) -> str:
+    """Yosys's Verilog with each net that is assigned in parts covering all its bits (``assign
+    r__data[15:0] = a; assign r__data[31:16] = b;``) driven by a single concatenation instead: every
+    part becomes a wire of its own width (``wire [15:0] \\$icarus_join$0 = a;``, which truncates or
+    extends as the part assignment did) and the net ``assign r__data = { ..., \\$icarus_join$0 };``.
+
+    The same logic, but Icarus 11 resolves a net with several drivers through strength-aware vectors:
+    each change of one part rebuilds the whole net and hands it, bit by bit, to every reader. The line
+    memories' 320-bit read bus, read by some 230 functors, cost 15 ms per engine cycle that way
+    (three quarters of the run, measured with perf) and 0.9 ms once joined. Nets assigned only in
+    part, or whose parts overlap, are left as they are."""
+    out: list[str] = []
+    module: list[str] = []
+    for line in text.split("\n"):
+        module.append(line)
+        if line.startswith("endmodule"):
+            out += _join_module(module)
+            module = []
+    return "\n".join(out + module)
+
+
+def _join_module(lines: list[str]) -> list[str]:
+    widths, parts = {}, {}
+    for n, line in enumerate(lines):
+        if m := _NET_DECL.match(line):
+            hi, lo = (int(m.group(1)), int(m.group(2))) if m.group(1) is not None else (0, 0)
+            widths.setdefault(m.group(3).strip(), (hi, lo))
+        elif m := _PART_ASSIGN.match(line):
+            hi = int(m.group(3))
+            lo = hi if m.group(4) is None else int(m.group(4))
+            parts.setdefault(m.group(2).strip(), []).append((n, hi, lo, m.group(5), m.group(1)))
+    replace, drop, k = {}, set(), 0
+    for name, ps in parts.items():
+        hi_lo = widths.get(name)
+        if len(ps) < 2 or hi_lo is None or hi_lo[1] != 0:
+            continue
+        spans = sorted((lo, hi) for _, hi, lo, _, _ in ps)
+        if [lo for lo, _ in spans] != [0] + [hi + 1 for _, hi in spans[:-1]] or spans[-1][1] != hi_lo[0]:
+            continue  # not every bit, or overlapping parts
+        indent, new, chunks = ps[0][4], [], []
+        for _, hi, lo, expr, _ in sorted(ps, key=lambda p: -p[1]):
+            chunk = f"\\$icarus_join${k} "
+            k += 1
+            new.append(f"{indent}wire [{hi - lo}:0] {chunk}= {expr};")
+            chunks.append(chunk)
+        target = f"{name} " if name.startswith("\\") else name
+        new.append(f"{indent}assign {target} = {{ {', '.join(chunks)} }};")
+        replace[ps[0][0]] = new
+        drop.update(p[0] for p in ps)
+    return [x for n, line in enumerate(lines)
+            for x in (replace[n] if n in replace else [] if n in drop else [line])]
 
 
 def tool_env() -> dict:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import fnmatch
 import os
+import subprocess
 import sys
 import threading
 import uuid
@@ -141,6 +142,58 @@ def test_icarus_source_triggers_every_always_block_at_time_zero():
     assert "  initial #0 \\$auto$verilog_backend.cc:2542:dump_module$1 = 1'b1;\n" in out
     assert "reg [3:0] count = 4'h0;" in out and out.count("initial") == 1
     assert out.replace("  initial #0 \\$auto$verilog_backend.cc:2542:dump_module$1 = 1'b1;\n", "") == text
+
+
+def test_icarus_source_drives_a_net_assigned_in_parts_by_one_concatenation():
+    """A net Yosys assigns in parts that cover every bit becomes one concatenation of wires as wide as
+    the parts (Icarus then needs no strength resolution, which cost 15 ms a line-engine cycle); a net
+    assigned only in part, or in overlapping parts, and every other line are left as they are."""
+    from sim.hdl import join_part_assigns
+
+    text = ("module m(a, b, y, z, w);\n"
+            "  input [7:0] a;\n  wire [7:0] a;\n  input b;\n  wire b;\n"
+            "  output [11:0] y;\n  wire [11:0] y;\n"
+            "  wire [3:0] z;\n  wire [3:0] w;\n  wire \\$5 ;\n"
+            "  assign y[11:4] = a;\n  assign y[3] = b;\n  assign y[2:0] = 3'h5;\n"
+            "  assign z[3:2] = a[1:0];\n  assign z[1] = b;\n"
+            "  assign w[3:1] = a[2:0];\n  assign w[1:0] = a[7:6];\n"
+            "  assign \\$5  = b;\n"
+            "endmodule\n")
+    out = join_part_assigns(text)
+    assert ("  wire [7:0] \\$icarus_join$0 = a;\n  wire [0:0] \\$icarus_join$1 = b;\n"
+            "  wire [2:0] \\$icarus_join$2 = 3'h5;\n"
+            "  assign y = { \\$icarus_join$0 , \\$icarus_join$1 , \\$icarus_join$2  };\n") in out
+    assert "assign y[" not in out
+    kept = [line for line in text.splitlines() if not line.startswith("  assign y[")]
+    assert [line for line in out.splitlines() if "icarus_join" not in line] == kept
+    # two modules: each is joined on its own, with its own declarations
+    two = join_part_assigns(text + text.replace("module m(", "module n("))
+    assert two.count("assign y = {") == 2 and two.count("\\$icarus_join$0 = a;") == 2
+
+
+def test_icarus_runs_a_net_assigned_in_parts_as_before(tmp_path):
+    """The joined copy computes what the original does, truncation and extension of the parts
+    included (Icarus, both texts, every input value)."""
+    from sim.hdl import join_part_assigns, tool_env
+
+    text = ("module m(a, b, y);\n  input [7:0] a;\n  wire [7:0] a;\n  input signed [1:0] b;\n"
+            "  wire signed [1:0] b;\n  output [11:0] y;\n  wire [11:0] y;\n"
+            "  assign y[11:8] = a;\n  assign y[7:3] = b;\n  assign y[2:0] = a[7:5];\n"
+            "endmodule\n")
+    bench = ("module tb;\n  reg [7:0] a; reg signed [1:0] b; wire [11:0] y;\n  m dut(a, b, y);\n"
+             "  integer i, j;\n  initial begin\n"
+             "    for (i = 0; i < 256; i = i + 1) for (j = 0; j < 4; j = j + 1) begin\n"
+             "      a = i; b = j; #1 $display(\"%h\", y);\n    end\n  end\nendmodule\n")
+    results = []
+    for name, src in (("orig", text), ("joined", join_part_assigns(text))):
+        assert name == "orig" or "assign y = {" in src
+        (tmp_path / f"{name}.v").write_text(src + bench)
+        vvp = tmp_path / f"{name}.vvp"
+        subprocess.run(["iverilog", "-g2005", "-o", str(vvp), str(tmp_path / f"{name}.v")], check=True,
+                       env=tool_env())
+        results.append(subprocess.run(["vvp", "-n", str(vvp)], check=True, capture_output=True, text=True,
+                                      env=tool_env()).stdout.split())
+    assert len(results[0]) == 1024 and results[0] == results[1]
 
 
 def test_cocotb_rewrites_the_asserts_of_the_test_modules_only():
