@@ -368,6 +368,10 @@ class _ToolEnv:
         self.env.update(self.overlay)
 
 
+#: the precompiled header of every Verilator model (:meth:`_Verilator._build_command`)
+VERILATED_PCH = Path(__file__).resolve().parent / "verilated_pch.h"
+
+
 class _Icarus(_ToolEnv, cocotb_runner.Icarus):
     pass
 
@@ -385,6 +389,17 @@ class _Verilator(_ToolEnv, cocotb_runner.Verilator):
         cmds = super()._build_command()
         if not self.public_all:
             cmds[0] = [arg for arg in cmds[0] if arg != "--public-flat-rw"]
+        # Verilator's precompiled header holds verilated.h and the model's own headers, so every
+        # model compiles its own (twice: once for the fast and once for the slow files), some 6-9 s
+        # of C++ each. The header here holds only verilated.h and verilated_dpi.h: its text and
+        # compile line are the same for every model of a checkout, so ccache compiles it once and
+        # every later model gets it from the cache. The model's headers are then read as text (the
+        # .cpp files include Vtop__pch.h, whose verilated.h is already in), about 0.3 s a file.
+        make = cmds[-1]
+        assert make[0] == "make", make
+        cmds.insert(-1, ["cp", str(VERILATED_PCH), str(Path(self.build_dir) / VERILATED_PCH.name)])
+        make += [f"VK_PCH_H={VERILATED_PCH.name}", f"VK_PCH_I_FAST=-include {VERILATED_PCH.name}.fast",
+                 f"VK_PCH_I_SLOW=-include {VERILATED_PCH.name}.slow"]
         return cmds
 
 
@@ -556,6 +571,8 @@ def build(settings: SimSettings, component=None, sources=()) -> Model:
             raise RuntimeError(f"{settings.toplevel} on {settings.simulator}: build failed "
                                f"(see {keep / 'build.log'})") from exc
         build_s = time.perf_counter() - t0
+        for pch in tmp.glob("*.gch"):  # precompiled headers, ~90 MB each, are needed only to build
+            pch.unlink()
         (tmp / MODEL_DONE).write_text(json.dumps({"build_s": round(build_s, 2)}) + "\n")
         try:
             tmp.rename(folder)

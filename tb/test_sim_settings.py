@@ -98,6 +98,22 @@ def test_build_once_run_apart(tmp_path):
         run_cocotb(settings, "test_sim_settings", sources=[src], env={"SETTINGS_STEP": 2})
 
 
+def test_verilator_models_share_one_precompiled_header(tmp_path):
+    """A Verilator model split into several C++ files (as every large one is) compiles them with the
+    model-independent precompiled header (sim/verilated_pch.h), not one of its own, runs as before,
+    and keeps no precompiled header (~90 MB each) once built."""
+    src = _source(tmp_path, uuid.uuid4().hex)
+    settings = SimSettings("verilator", "counter", waves=False, cxx_opt="-O0",
+                           build_args=("--output-split", "100"))
+    run = run_cocotb(settings, "test_sim_settings", sources=[src], env={"SETTINGS_STEP": 1})
+    assert run.tests == 1 and not run.model.reused
+    log = (run.model.folder / "build.log").read_text()
+    assert "-include verilated_pch.h.fast -c" in log and "-include verilated_pch.h.slow -c" in log
+    assert "Vtop__pch.h.fast" not in log and "Vtop__pch.h.slow" not in log
+    assert (run.model.folder / "verilated_pch.h").exists()
+    assert not list(run.model.folder.glob("*.gch"))
+
+
 def test_concurrent_builds_share_nothing(tmp_path):
     """Two simultaneous builds of one new model: both succeed, one cache folder, no temporary left."""
     token = uuid.uuid4().hex
