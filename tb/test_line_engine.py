@@ -385,7 +385,7 @@ ICARUS_CHECKS = ["check_real_lines", "check_fifo_runs_empty", "check_reset_mid_l
 
 CASES = [
     # (simulator, configuration, lines, cocotb tests): real lines of each mode and every check on
-    # Verilator; Icarus (about 1,000 cycles a second on the engine, a 20th of Verilator) runs the checks of
+    # Verilator; Icarus (about 1,000 cycles a second on the small engine) runs the checks of
     # ICARUS_CHECKS on the small configuration and an early stop here, and 20 full-size lines per
     # mode in the slow suite
     # (test_line_engine_icarus_20). The default suite keeps each case to a few lines (make test's
