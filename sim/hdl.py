@@ -38,9 +38,8 @@ from cocotb_tools.runner import get_results
 __all__ = ["ROOT", "BUILD", "MODELS", "RUNS", "SIMULATORS", "SIMULATOR_EXE", "verilog", "write_verilog",
            "icarus_source", "join_part_assigns", "tool_env", "check_simulator", "waves_requested",
            "SimSettings", "Model", "SimRun", "model_key", "build", "run_cocotb", "run_folder",
-           "LINT_WAIVERS", "lint",
-           "SimulatorMissing", "strip_initial_values", "random_init_plusargs", "VERILOG_CACHE",
-           "cached_verilog", "design_source_hash"]
+           "LINT_WAIVERS", "lint", "SimulatorMissing", "strip_initial_values", "random_init_plusargs",
+           "VERILOG_CACHE", "cached_verilog", "design_source_hash", "VERILATED_PCH"]
 
 ROOT = Path(__file__).resolve().parent.parent
 BUILD = ROOT / "build"
