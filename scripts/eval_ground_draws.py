@@ -38,10 +38,10 @@ TRUTH = [(sc, hd, s, None) for s in (120, 160) for hd in ("level", "pitched", "b
          for sc in ("corridor", "step", "bin", "person", "doorway") if not (s == 160 and sc == "doorway")]
 
 
-def run(matcher: str, offset: int, cache: str) -> list:
+def run(matcher: str, offset: int, cache: str, height_band_m: float = 0.0) -> list:
     """One draw: every sequence of the set through the chain, the RANSAC seeds offset by ``offset``
-    (``GroundParams.ransac_seed``)."""
-    params = GroundParams(ransac_seed=offset)
+    (``GroundParams.ransac_seed``); ``height_band_m``: ``GroundParams.height_band_m``."""
+    params = GroundParams(ransac_seed=offset, height_band_m=height_band_m)
     out = []
     for sc, hd, s, mf in SEGMENT if matcher == "segment" else TRUTH:
         seq = load_sequence(sc, s, 10.0, 4, cache, None, mf, EVAL_DURATIONS.get((sc, 10.0)), head=hd,
@@ -101,10 +101,12 @@ def main(argv=None) -> int:
                     help="RANSAC seed offsets, comma-separated (0: the warner as it runs)")
     ap.add_argument("--cache", default="build/warn-cache")
     ap.add_argument("--json", help="write every sequence's result here")
+    ap.add_argument("--height-band-m", type=float, default=0.0,
+                    help="GroundParams.height_band_m (0: the warner's default, off)")
     a = ap.parse_args(argv)
     rows = []
     for off in (int(x) for x in a.draws.split(",")):
-        rows += run(a.matcher, off, a.cache)
+        rows += run(a.matcher, off, a.cache, a.height_band_m)
     print(report(rows))
     if a.json:
         with open(a.json, "w") as f:

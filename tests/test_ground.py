@@ -254,3 +254,33 @@ def test_ransac_seed_offsets_every_frames_draw(rng, monkeypatch):
     for bad in (-1, 1.5, "0"):
         with pytest.raises(ValueError, match="ransac_seed"):
             GroundParams(ransac_seed=bad)
+
+
+def test_height_band_refit_takes_the_near_floor_not_a_compromise_with_the_lower_floor():
+    """A level camera 1.6 m up, its floor ending 6 m ahead and a floor 0.5 m lower beyond (a stair
+    seen from its top, hand-made, 0.3 px noise): far away, near the horizon, the lower floor passes
+    the tolerance of a plane tilted towards it, and the refits on every pixel settle on that
+    compromise (pitch and height both low). GroundParams.height_band_m (off by default) refits on
+    the pixels that resolve the floor's height to 0.1 m and takes that plane. On a plain floor the
+    option changes nothing."""
+    cam = pose_camera(0.0)
+    near = floor_map(cam)
+    lower = floor_map(dataclasses.replace(cam, height_m=2.1))
+    z = CAM.baseline_m * CAM.focal_px / near
+    stair = np.where(z <= 6.0, near, lower)
+    err = {0.0: [], 0.1: []}
+    rng = np.random.default_rng(1)
+    for k in range(6):
+        d = stair + rng.normal(0, 0.3, stair.shape).astype(np.float32)
+        for band in err:
+            f = fit_ground(d, ROWS, CAM, GroundParams(height_band_m=band), seed=k)
+            assert f.ok
+            err[band].append(abs(f.height_m - 1.6))
+    assert np.median(err[0.0]) > 0.08          # the compromise: 8 cm or more low
+    assert np.median(err[0.1]) < 0.03
+    # a plain floor: the near floor's plane and the whole floor's agree, the fit is the default's
+    for k in range(3):
+        d = near + rng.normal(0, 0.3, near.shape).astype(np.float32)
+        a = fit_ground(d, ROWS, CAM, GroundParams(), seed=k)
+        b = fit_ground(d, ROWS, CAM, GroundParams(height_band_m=0.1), seed=k)
+        assert (a.pitch_deg, a.roll_deg, a.height_m) == (b.pitch_deg, b.roll_deg, b.height_m)

@@ -97,6 +97,10 @@ class GroundParams:
                                       # floor beyond a stair's edge or a tread is a drop-off, not the ground
     settle_frames: int = 5            # ... once this many measurements have been taken (the first
                                       # one, with no history, may be 10-15 cm off with a level camera)
+    height_band_m: float = 0.0        # > 0: also refit on the pixels whose disparity places them within
+                                      # this height of the plane, and take that near floor's plane when
+                                      # the far pixels pull the height by more (_refit); 0 (default):
+                                      # off. 0.1 was measured (2026-12-21, warn8) and not adopted
     ransac_seed: int = 0              # frame k's RANSAC is seeded with ransac_seed + k (another value
                                       # is another draw: scripts/eval_ground_draws.py judges over several)
 
@@ -272,14 +276,54 @@ def fit_ground(disparity: np.ndarray, rows, cam: Camera, params: GroundParams | 
         coef = _acquire(rr, dv, vv, uu, A, tol, rows, cam, p, rng, need)
         if isinstance(coef, GroundFit):
             return dataclasses.replace(coef, candidates=n_cand)
-    # refits on the inliers, from a wider band down to the tolerance (a hypothesis a little off
-    # is pulled onto the whole floor first)
-    for widen in p.refit_widen:
+    coef = _refit(coef, A, dv, tol, cam, p, need)
+    return _finish(coef, A, dv, tol, rr, rows, cam, p, n_cand, grid, need)
+
+
+def _lsq_refits(coef, A, dv, tol, widths, mask=None):
+    """Least-squares refits on the inliers, band by band (``widths`` in tolerances); ``mask``: the
+    pixels allowed to be inliers."""
+    for widen in widths:
         inl = np.abs(A @ coef - dv) <= widen * tol
+        if mask is not None:
+            inl &= mask
         if inl.sum() < 3:
             break
         coef, *_ = np.linalg.lstsq(A[inl], dv[inl], rcond=None)
-    return _finish(coef, A, dv, tol, rr, rows, cam, p, n_cand, grid, need)
+    return coef
+
+
+def _refit(coef, A, dv, tol, cam: Camera, p: GroundParams, need: float):
+    """The plane's refits on its inliers, from a wider band down to the tolerance (a hypothesis a
+    little off is pulled onto the whole floor first).
+
+    With ``p.height_band_m`` > 0 the refits are also run on the *near* pixels alone: those whose
+    disparity places them within height_band_m of the plane (the height plane_tol_px makes at
+    disparity d is H plane_tol_px / d). Far away, near the horizon, a lower floor or a stair's treads
+    beyond an edge pass the tolerance of a plane tilted towards them, and the refits on every pixel
+    settle on that compromise (pitch and height both low). The near floor's plane (the far pixels on
+    it joining its last refit) is taken instead when the two planes' camera heights differ by more
+    than height_band_m (the far pixels are another level) and it explains more of the near pixels
+    (not a mirror image or another patch below the floor)."""
+    full = _lsq_refits(coef, A, dv, tol, p.refit_widen)
+    if not p.height_band_m > 0:
+        return full
+    near = dv >= p.plane_tol_px * _plane_height(coef, cam) / p.height_band_m
+    if (np.abs(A @ coef - dv) <= tol)[near].sum() < need:
+        return full    # too few such pixels (the floor seen only far away)
+    nf = _lsq_refits(coef, A, dv, tol, p.refit_widen, near)
+    nf = _lsq_refits(nf, A, dv, tol, p.refit_widen[-1:])
+    if abs(_plane_height(full, cam) - _plane_height(nf, cam)) <= p.height_band_m:
+        return full
+    n_full = int((near & (np.abs(A @ full - dv) <= tol)).sum())
+    n_nf = int((near & (np.abs(A @ nf - dv) <= tol)).sum())
+    return nf if n_nf > n_full else full
+
+
+def _plane_height(coef, cam: Camera) -> float:
+    """The camera height of a plane's coefficients (a, b, c)."""
+    g = np.asarray(coef, dtype=np.float64) * np.array([1.0, 1.0, 1.0 / cam.focal_px])
+    return float(cam.baseline_m / max(float(np.linalg.norm(g)), 1e-12))
 
 
 def plane_of(pitch_deg: float, roll_deg: float, height_m: float, cam: Camera) -> np.ndarray:
