@@ -30,6 +30,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 from warner.evaluate import EVAL_DURATIONS, _pool, disparity_maps, load_sequence, run_chain, score  # noqa: E402
 from warner.ground import GroundParams  # noqa: E402
 from warner.obstacles import DetectorParams  # noqa: E402
+from warner.tracking import TrackerParams  # noqa: E402
 
 SEGMENT = [("step", "level", 120, None), ("step", "pitched", 120, None), ("step", "bobbing", 120, None),
            ("step", "bobbing", 160, None), ("corridor", "pitched", 120, None),
@@ -38,16 +39,18 @@ TRUTH = [(sc, hd, s, None) for s in (120, 160) for hd in ("level", "pitched", "b
          for sc in ("corridor", "step", "bin", "person", "doorway") if not (s == 160 and sc == "doorway")]
 
 
-def run(matcher: str, offset: int, cache: str, height_band_m: float = 0.0) -> list:
+def run(matcher: str, offset: int, cache: str, height_band_m: float = 0.0, sequences=None,
+        speed_gate: bool = False) -> list:
     """One draw: every sequence of the set through the chain, the RANSAC seeds offset by ``offset``
     (``GroundParams.ransac_seed``); ``height_band_m``: ``GroundParams.height_band_m``."""
     params = GroundParams(ransac_seed=offset, height_band_m=height_band_m)
     out = []
-    for sc, hd, s, mf in SEGMENT if matcher == "segment" else TRUTH:
+    for sc, hd, s, mf in sequences or (SEGMENT if matcher == "segment" else TRUTH):
         seq = load_sequence(sc, s, 10.0, 4, cache, None, mf, EVAL_DURATIONS.get((sc, 10.0)), head=hd,
                             images=matcher != "truth")
         maps, _ = disparity_maps(seq, matcher, cache)
-        r = score(seq, run_chain(seq, maps, DetectorParams(rule="robust"), ground_params=params))
+        r = score(seq, run_chain(seq, maps, DetectorParams(rule="robust"), ground_params=params,
+                                 tracker=TrackerParams(speed_gate=speed_gate)))
         r.update(matcher=matcher, head=hd, seed=s, draw=offset)
         out.append(r)
     return out
@@ -103,10 +106,21 @@ def main(argv=None) -> int:
     ap.add_argument("--json", help="write every sequence's result here")
     ap.add_argument("--height-band-m", type=float, default=0.0,
                     help="GroundParams.height_band_m (0: the warner's default, off)")
+    ap.add_argument("--speed-gate", action="store_true", help="TrackerParams.speed_gate (default off)")
+    ap.add_argument("--sequences",
+                    help="instead of the set: scene:head:seed[:max_frames], comma-separated (e.g. "
+                         "bin:level:120,doorway:bobbing:120); a segment map not in --cache is computed "
+                         "and written there (minutes per sequence)")
     a = ap.parse_args(argv)
+    seqs = None
+    if a.sequences:
+        seqs = []
+        for item in a.sequences.split(","):
+            f = item.split(":")
+            seqs.append((f[0], f[1], int(f[2]), int(f[3]) if len(f) > 3 else None))
     rows = []
     for off in (int(x) for x in a.draws.split(",")):
-        rows += run(a.matcher, off, a.cache, a.height_band_m)
+        rows += run(a.matcher, off, a.cache, a.height_band_m, seqs, a.speed_gate)
     print(report(rows))
     if a.json:
         with open(a.json, "w") as f:

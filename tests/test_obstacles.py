@@ -12,7 +12,7 @@ from accuracy.io import demo_pair
 from golden import preset
 from warner.camera import Camera, CameraError
 from warner.obstacles import Detection, DetectorParams, _median, detect, paper_mask
-from warner.tracking import Tracker, TrackState
+from warner.tracking import Tracker, TrackerParams, TrackState
 from warner.warning import TAPS, Policy, WarningPolicy, render_wav
 
 CAM = Camera()
@@ -349,6 +349,29 @@ def test_a_track_leaving_below_the_view_is_predicted():
     # a drop-off whose edge is below the view only bounds the distance: the prediction goes on
     states = tr.update([det(1.9, kind="obstacle", bottom=True, bounded=True)], 2.1)
     assert states[0].distance_m == pytest.approx(4.0 - 0.12 * 21, abs=0.05)
+
+
+
+def test_a_region_at_another_distance_is_another_track_not_a_fast_approach():
+    """TrackerParams.speed_gate (off by default). A patch in the path seen at 5.5 m, then (0.3 s later, unseen between) another patch at 3.9 m,
+    then 4.3 m: 1.6 m nearer in 0.3 s is more than a walking approach (max_closing_m_s) can close,
+    so the second patch starts its own track, and nothing is confirmed with a time to impact. Without
+    the speed gate the two join (the relative gate allows 0.5 m + 25 % of 5.5 m) and the jump reads as
+    a closing speed. A real approach, seen every frame at 1.2 m/s, still passes the gate."""
+    seen = [(0.0, 5.6), (0.1, 5.55), (0.2, 5.5), (0.5, 3.9), (0.6, 4.3), (0.7, 3.95), (0.8, 4.25)]
+    for gate, joined in ((True, False), (False, True)):
+        tr = Tracker(10.0, TrackerParams(speed_gate=gate))
+        ids = set()
+        for t, z in seen:
+            states = tr.update([det(z, kind="drop-off")], t)
+            ids |= {s.id for s in states}
+        assert (len(ids) == 1) == joined
+        assert math.isinf(states[-1].tti_s) != joined   # joined: the jump reads as an approach
+    tr = Tracker(10.0, TrackerParams(speed_gate=True))
+    for k in range(30):
+        states = tr.update([det(6.0 - 0.12 * k, kind="drop-off")], k / 10)
+    assert len({s.id for s in states}) == 1 and states[0].confirmed
+    assert states[0].tti_s == pytest.approx((6.0 - 0.12 * 29) / 1.2, rel=0.1)
 
 
 # ---- policy -------------------------------------------------------------------------------------

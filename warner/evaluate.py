@@ -219,19 +219,21 @@ def chain_camera(scene) -> Camera:
 
 
 def run_chain(seq: Sequence, maps: np.ndarray, detector: DetectorParams | None = None, policy=None,
-              ground: str = "estimate", ground_params: GroundParams | None = None):
+              ground: str = "estimate", ground_params: GroundParams | None = None, tracker=None):
     """Per-frame outputs of the warning chain on a sequence's maps, with detections tagged by truth.
 
     ``ground``: ``estimate`` (the ground from the maps, no pose given), ``fixed`` (the default
     glasses camera's pose, as the warner was before the ground estimate) or ``true`` (the scene's
     own nominal camera, fixed). ``ground_params``: the ground estimate's parameters (default
-    :class:`warner.ground.GroundParams`)."""
+    :class:`warner.ground.GroundParams`); ``tracker``: the tracker's (default
+    :class:`warner.tracking.TrackerParams`)."""
     if ground not in GROUNDS:
         raise ValueError(f"ground must be one of {', '.join(GROUNDS)}, not {ground!r}")
     cam = seq.scene.camera if ground == "true" else chain_camera(seq.scene)
     chain = WarningChain(cam, seq.scene.fps, detector or DetectorParams(),
                          estimate_ground=ground == "estimate", **({"policy": policy} if policy else {}),
-                         **({"ground": ground_params} if ground_params else {}))
+                         **({"ground": ground_params} if ground_params else {}),
+                         **({"tracker": tracker} if tracker else {}))
     outs = []
     for k in range(len(maps)):
         left = None if seq.left is None else seq.left[k]

@@ -98,9 +98,10 @@ class GroundParams:
     settle_frames: int = 5            # ... once this many measurements have been taken (the first
                                       # one, with no history, may be 10-15 cm off with a level camera)
     height_band_m: float = 0.0        # > 0: also refit on the pixels whose disparity places them within
-                                      # this height of the plane, and take that near floor's plane when
-                                      # the far pixels pull the height by more (_refit); 0 (default):
-                                      # off. 0.1 was measured (2026-12-21, warn8) and not adopted
+                                      # this height of the plane (plane_tol_px there), and take that near
+                                      # floor's plane when the far pixels pull the height by more
+                                      # (_refit: a lower floor beyond a stair); 0 (default): off. 0.1
+                                      # was measured (2026-12-21, warn8) and not adopted
     ransac_seed: int = 0              # frame k's RANSAC is seeded with ransac_seed + k (another value
                                       # is another draw: scripts/eval_ground_draws.py judges over several)
 

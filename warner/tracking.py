@@ -5,6 +5,12 @@ recent frames (agreement over frames), and estimates time to impact from a robus
 of distance against time over the last ``window_s`` seconds (Theil-Sen slope): TTI = distance /
 closing speed. A track that leaves through the bottom of the image (the walker is about to reach it)
 is predicted along its fitted line for up to ``coast_bottom_s``.
+
+A detection joins a track only within the gate around its prediction (``gate_m`` plus ``gate_rel``
+of the distance) and, with ``speed_gate``, no farther from the track's last distance than
+``gate_m`` plus what ``max_closing_m_s`` covers in the time since the track was last seen: a region
+1.6 m nearer 0.3 s later is another region (a floor's mirror patch after another), not an approach
+(off by default: docs/warning.md, 2026-12-21, session 8).
 """
 
 from __future__ import annotations
@@ -34,6 +40,9 @@ class TrackerParams:
     max_closing_m_s: float = 3.0   # faster: not a walking approach, the fit is not trusted
     gate_m: float = 0.5
     gate_rel: float = 0.25
+    speed_gate: bool = False       # a detection is no farther from the track's last distance than
+                                   # gate_m plus max_closing_m_s times the time since it was seen
+                                   # (measured 2026-12-21, warn8, and not adopted: off by default)
 
 
 @dataclass
@@ -135,6 +144,9 @@ class Tracker:
                 if (d.kind == "drop-off") != fam_tr:
                     continue
                 gz = p.gate_m + p.gate_rel * max(zp, 0.0)
+                if p.speed_gate and abs(d.distance_m - tr.history[-1][1]) > \
+                        p.gate_m + p.max_closing_m_s * max(t - tr.last_t, 0.0):
+                    continue   # no walking approach moves a thing that far in that time: another region
                 dz, dx = abs(d.distance_m - zp), abs(d.x_m - xp)
                 if dz <= gz and dx <= p.gate_m + 0.1 * max(zp, 0.0):
                     pairs.append((dz / gz + dx / (p.gate_m + 0.1 * max(zp, 0.0)), ti, di))
