@@ -351,13 +351,13 @@ def test_a_track_leaving_below_the_view_is_predicted():
     assert states[0].distance_m == pytest.approx(4.0 - 0.12 * 21, abs=0.05)
 
 
-
 def test_a_region_at_another_distance_is_another_track_not_a_fast_approach():
-    """TrackerParams.speed_gate (off by default). A patch in the path seen at 5.5 m, then (0.3 s later, unseen between) another patch at 3.9 m,
-    then 4.3 m: 1.6 m nearer in 0.3 s is more than a walking approach (max_closing_m_s) can close,
-    so the second patch starts its own track, and nothing is confirmed with a time to impact. Without
-    the speed gate the two join (the relative gate allows 0.5 m + 25 % of 5.5 m) and the jump reads as
-    a closing speed. A real approach, seen every frame at 1.2 m/s, still passes the gate."""
+    """TrackerParams.speed_gate (off by default). A patch in the path seen at 5.5 m, then (0.3 s
+    later, unseen between) another patch at 3.9 m, then 4.3 m: 1.6 m nearer in 0.3 s is more than a
+    walking approach (max_closing_m_s) can close, so the second patch starts its own track, and
+    nothing is confirmed with a time to impact. Without the speed gate the two join (the relative
+    gate allows 0.5 m + 25 % of 5.5 m) and the jump reads as a closing speed. A real approach, seen
+    every frame at 1.2 m/s, still passes the gate."""
     seen = [(0.0, 5.6), (0.1, 5.55), (0.2, 5.5), (0.5, 3.9), (0.6, 4.3), (0.7, 3.95), (0.8, 4.25)]
     for gate, joined in ((True, False), (False, True)):
         tr = Tracker(10.0, TrackerParams(speed_gate=gate))
