@@ -117,6 +117,9 @@ def main(argv=None) -> int:
         seqs = []
         for item in a.sequences.split(","):
             f = item.split(":")
+            if len(f) not in (3, 4) or not all(x.isdigit() for x in f[2:]):
+                ap.error(f"--sequences: {item!r} is not scene:head:seed[:max_frames] (seed and "
+                         f"max_frames whole numbers)")
             seqs.append((f[0], f[1], int(f[2]), int(f[3]) if len(f) > 3 else None))
     rows = []
     for off in (int(x) for x in a.draws.split(",")):
