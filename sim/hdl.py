@@ -254,10 +254,11 @@ def tool_env() -> dict:
         if name not in flags:
             flags = f"{flags} {name}={value}".strip()
     if shutil.which("ccache", path=env["PATH"]) and "OBJCACHE" not in flags:
-        # C++ compiles through ccache; paths under build/ hashed relative, so a model built in
-        # another (temporary) folder hits the cache
+        # C++ compiles through ccache. Paths under the checkout (build/, .venv/) are hashed relative
+        # to the build folder, so a model built in another (temporary) folder, or in another clone
+        # of the same layout, hits the cache.
         flags = f"{flags} OBJCACHE=ccache"
-        env.setdefault("CCACHE_BASEDIR", str(MODELS.parent))
+        env.setdefault("CCACHE_BASEDIR", str(ROOT if MODELS.is_relative_to(ROOT) else MODELS.parent))
     env["MAKEFLAGS"] = flags
     # cocotb rewrites the asserts of every module a test imports (its default pattern "*.py": NumPy,
     # SciPy, scikit-image...), recompiling them in each simulation when no rewritten byte code is
@@ -396,6 +397,13 @@ class _Verilator(_ToolEnv, cocotb_runner.Verilator):
         # .cpp files include Vtop__pch.h, whose verilated.h is already in), about 0.3 s a file.
         make = cmds[-1]
         assert make[0] == "make", make
+        # Verilator writes each source's path as given into the C++ (the file names of its messages).
+        # :func:`build` puts the sources in the model's temporary build folder, Verilator's working
+        # directory: named relative to it, the C++ is the same text for every build of the same
+        # sources, so ccache (CCACHE_BASEDIR, :func:`tool_env`) reuses it in any folder and clone.
+        here = Path(self.build_dir).resolve()
+        cmds[0] = [os.path.relpath(arg, here) if os.path.isabs(arg) and Path(arg).parent == here else arg
+                   for arg in cmds[0]]
         cmds.insert(-1, ["cp", str(VERILATED_PCH), str(Path(self.build_dir) / VERILATED_PCH.name)])
         make += [f"VK_PCH_H={VERILATED_PCH.name}", f"VK_PCH_I_FAST=-include {VERILATED_PCH.name}.fast",
                  f"VK_PCH_I_SLOW=-include {VERILATED_PCH.name}.slow"]

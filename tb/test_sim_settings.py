@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import fnmatch
 import os
+import shutil
 import subprocess
 import sys
 import threading
@@ -16,7 +17,7 @@ import uuid
 
 import pytest
 
-from sim.hdl import MODEL_DONE, MODELS, RUNS, SimSettings, build, model_key, run_cocotb, tool_env
+from sim.hdl import MODEL_DONE, MODELS, ROOT, RUNS, SimSettings, build, model_key, run_cocotb, tool_env
 
 try:
     import cocotb
@@ -112,6 +113,17 @@ def test_verilator_models_share_one_precompiled_header(tmp_path):
     assert "Vtop__pch.h.fast" not in log and "Vtop__pch.h.slow" not in log
     assert (run.model.folder / "verilated_pch.h").exists()
     assert not list(run.model.folder.glob("*.gch"))
+    # The C++ names the sources relative to the build folder, never by the temporary folder's
+    # absolute path (which would make every build's text new to ccache); ccache's base folder is
+    # the checkout, so a model built in another clone of the same layout reuses these compiles.
+    generated = sorted(run.model.folder.glob("Vtop*.cpp")) + sorted(run.model.folder.glob("Vtop*.h"))
+    assert len(generated) > 4
+    for path in generated:
+        text = path.read_text()
+        assert str(MODELS) not in text and str(ROOT) not in text, f"{path.name} names an absolute path"
+    assert any('"counter.v"' in path.read_text() for path in generated)
+    if shutil.which("ccache"):
+        assert tool_env()["CCACHE_BASEDIR"] == str(ROOT)
 
 
 def test_concurrent_builds_share_nothing(tmp_path):
