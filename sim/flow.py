@@ -43,12 +43,13 @@ from rtl.smoother import Smoother
 from rtl.top import Top
 
 from . import synth
-from .hdl import ROOT, verilog
+from .hdl import ROOT, cached_verilog
 from .synth import XC4VFX60, yosys_executable
 
 __all__ = ["FlowError", "Block", "BLOCKS", "PREFIX", "module_name", "systemverilog_constructs",
-           "absolute_paths", "tidy", "write_sources", "ISE_NAME", "write_ise_plan", "capacity", "io_cells",
-           "over_capacity", "synth_report", "check_fits", "markdown_report", "BLOCKS_BY_NAME"]
+           "absolute_paths", "tidy", "block_verilog", "write_sources", "ISE_NAME", "write_ise_plan",
+           "capacity", "io_cells", "over_capacity", "synth_report", "check_fits", "markdown_report",
+           "BLOCKS_BY_NAME"]
 
 #: Prefix of every generated top module (and file) name, so that the blocks do not clash with the
 #: modules of a project they are taken into.
@@ -186,6 +187,16 @@ def _config_summary(cfg: Config) -> dict:
     return {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(cfg).items()}
 
 
+def block_verilog(name: str, cfg: Config) -> str:
+    """The Verilog-2001 of block ``name`` (:data:`BLOCKS`) for ``cfg``, top module
+    :func:`module_name`, tidied (:func:`tidy`). Elaborated once per block, configuration and design
+    source (:func:`sim.hdl.cached_verilog`, ``build/verilog/``): the board takes some 10 s, every block
+    together about 40 s, and ``verilog``, ``synth`` and the lint tests read the same text."""
+    block = BLOCKS_BY_NAME[name]
+    return tidy(cached_verilog(lambda: block.make(cfg), module_name(name),
+                               ["flow", name, _config_summary(cfg)]))
+
+
 def write_sources(cfg: Config, folder: Path, names=None, progress=None) -> dict:
     """Write ``<PREFIX><block>.v`` for each block and ``manifest.json``; returns the manifest."""
     folder = Path(folder)
@@ -194,7 +205,7 @@ def write_sources(cfg: Config, folder: Path, names=None, progress=None) -> dict:
         block = BLOCKS_BY_NAME[name]
         t0 = time.perf_counter()
         top = module_name(name)
-        text = tidy(verilog(block.make(cfg), top))
+        text = block_verilog(name, cfg)
         _check_text(f"{top}.v", text)
         (folder / f"{top}.v").write_bytes(text.encode())
         modules = re.findall(r"^module\s+(\\\S+|\w+)", text, re.M)
@@ -323,7 +334,7 @@ def synth_report(cfg: Config, folder: Path, top: str = BOARD, blocks=None, progr
         work = folder / "work" / name
         work.mkdir(parents=True, exist_ok=True)
         t0 = time.perf_counter()
-        text = tidy(verilog(BLOCKS_BY_NAME[name].make(cfg), module_name(name)))
+        text = block_verilog(name, cfg)
         path = work / f"{module_name(name)}.v"
         path.write_text(text)
         res = synthesize(path, module_name(name), work)

@@ -142,8 +142,11 @@ def cached_verilog(make, name: str, key) -> str:
     except FileNotFoundError:
         pass
     text = verilog(make(), name)
-    VERILOG_CACHE.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}-", dir=VERILOG_CACHE)
+    try:
+        VERILOG_CACHE.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}-", dir=VERILOG_CACHE)
+    except OSError:  # a read-only checkout or installation: the text, uncached
+        return text
     with os.fdopen(fd, "w") as f:
         f.write(text)
     os.replace(tmp, path)

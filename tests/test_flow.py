@@ -79,8 +79,9 @@ ALL_LOGIC = ["board", "haptic"]
 @pytest.mark.parametrize("blocks", [ALL_LOGIC, pytest.param(None, marks=pytest.mark.slow, id="every-file")],
                          ids=["board-haptic", "every-file"])
 def test_verilog_is_byte_identical_from_another_process(sources, tmp_path, blocks):
-    """A second run in a fresh interpreter with another hash seed (set and dict orders of names)."""
-    env = dict(os.environ, PYTHONHASHSEED="12345")
+    """A second run in a fresh interpreter with another hash seed (set and dict orders of names),
+    elaborating anew (not reading build/verilog/, which the first run may have filled)."""
+    env = dict(os.environ, PYTHONHASHSEED="12345", SEEING_EYE_VERILOG_CACHE="0")
     if blocks is None:
         cmd = ["-m", "cli", "verilog", "--out", str(tmp_path / "v")]
     else:  # the same writer as the command, for the files that hold all the logic
