@@ -89,18 +89,10 @@ def test_missed_constraint_raises_after_writing_the_report(tmp_path):
 
 # ---- without the tools ----------------------------------------------------------------------------
 
-def test_placeholder_pins_are_left_to_nextpnr_and_named_pins_located():
-    platform = pnr.make_platform(CFG, pins={"TBD_CLK100": "G2", "TBD_RST": "R1"})
-    plan = platform.prepare(pnr.design(CFG, "board"), name=pnr.NAME, emit_src=False)
-    lpf = plan.files[f"{pnr.NAME}.lpf"]
-    locates = [line for line in lpf.splitlines() if line.strip().startswith("LOCATE")]
-    assert len(locates) == 2
-    assert any('SITE "G2"' in x for x in locates) and any('SITE "R1"' in x for x in locates)
-    assert "TBD_" not in lpf and 'FREQUENCY PORT "clk100_0__io" 100000000.0 HZ' in lpf
-    assert len(list(platform.iter_port_constraints_bits())) == 78   # the board wrapper's pins
-
-
-def test_pin_file(tmp_path):
+def test_pin_file_places_its_pins_and_leaves_the_placeholders_to_nextpnr(tmp_path):
+    """A pin file (its long and short forms) is read; the board's .lpf locates exactly the pins it
+    names, with their I/O type, and leaves every TBD_ placeholder to nextpnr (one elaboration of the
+    board, some 10 s, for both checks)."""
     path = tmp_path / "pins.csv"
     path.write_text("placeholder,resource,direction,port,ball,io_type\n"
                     "TBD_CLK100,clk100,i,clk100_0__io,G2,LVCMOS33\n"
@@ -111,7 +103,11 @@ def test_pin_file(tmp_path):
     platform = pnr.make_platform(CFG, pins=pins)
     lpf = platform.prepare(pnr.design(CFG, "board"), name=pnr.NAME, emit_src=False).files[f"{pnr.NAME}.lpf"]
     assert 'LOCATE COMP "clk100_0__io" SITE "G2";\nIOBUF PORT "clk100_0__io" IO_TYPE=LVCMOS33;' in lpf
-    assert 'SITE "R1";\n' in lpf and lpf.count("LOCATE") == 2
+    locates = [line for line in lpf.splitlines() if line.strip().startswith("LOCATE")]
+    assert len(locates) == 2
+    assert any('SITE "G2"' in x for x in locates) and any('SITE "R1"' in x for x in locates)
+    assert "TBD_" not in lpf and 'FREQUENCY PORT "clk100_0__io" 100000000.0 HZ' in lpf
+    assert len(list(platform.iter_port_constraints_bits())) == 78   # the board wrapper's pins
     path.write_text("TBD_CLK100,clock\n")
     with pytest.raises(InputError, match="line 1: 'clock' is not a ball"):
         pnr.read_pins(path)
