@@ -24,7 +24,7 @@ import re
 from pathlib import Path
 
 import numpy as np
-from amaranth.hdl import Shape
+from amaranth.hdl import Shape, ShapeCastable
 
 from golden.config import Config
 from sim.hdl import SIMULATORS, SimSettings, random_init_plusargs, run_cocotb
@@ -89,19 +89,52 @@ def env_json(name: str, default=None):
     return default if v is None else json.loads(v)
 
 
+#: id(layout) -> (layout, {field name: (offset, width, signed, plain)}), see :func:`_fields`
+_FIELDS: dict = {}
+
+
+def _fields(layout) -> dict:
+    """Each field of an Amaranth layout as (offset, width, signed, plain), ``plain`` when its shape
+    is a plain (un)signed shape rather than a layout or an enum. Worked out once per layout object:
+    a testbench packs or unpacks a port every cycle, and Amaranth's ``Layout.const`` and field
+    iteration cost some 0.2 ms a call, most of the control test's 28 s."""
+    hit = _FIELDS.get(id(layout))
+    if hit is None or hit[0] is not layout:
+        if len(_FIELDS) > 1024:  # layouts made afresh in a loop: keep the table small
+            _FIELDS.clear()
+        table = {}
+        for name, field in layout:
+            shape = Shape.cast(field.shape)
+            plain = not isinstance(field.shape, ShapeCastable)
+            table[name] = (field.offset, shape.width, shape.signed, plain)
+        hit = _FIELDS[id(layout)] = (layout, table)
+    return hit[1]
+
+
 def pack(layout, **fields) -> int:
-    """The bits of an Amaranth layout value with the given fields (others zero)."""
-    return layout.const(fields).as_bits()
+    """The bits of an Amaranth layout value with the given fields (others zero): ``layout.const``'s
+    bits, worked out with shifts when every field is a plain shape given an integer (each value
+    truncated to its field, as Amaranth's ``Const`` does), else by ``layout.const`` itself."""
+    table = _fields(layout)
+    bits = 0
+    for name, value in fields.items():
+        field = table.get(name)
+        if field is None or not field[3] or not isinstance(value, (int, np.integer)):
+            return layout.const(fields).as_bits()  # nested layouts, enums, Consts and its own errors
+        offset, width = field[0], field[1]
+        mask = ((1 << width) - 1) << offset
+        bits = (bits & ~mask) | ((int(value) << offset) & mask)
+    return bits
 
 
 def unpack(layout, bits: int) -> dict:
     """The fields of an Amaranth layout value, as ints (signed fields sign-extended)."""
+    bits = int(bits)
     out = {}
-    for name, field in layout:
-        w = field.width
-        v = (int(bits) >> field.offset) & ((1 << w) - 1)
-        if Shape.cast(field.shape).signed and v >> (w - 1):
-            v -= 1 << w
+    for name, (offset, width, signed, _) in _fields(layout).items():
+        v = (bits >> offset) & ((1 << width) - 1)
+        if signed and v >> (width - 1):
+            v -= 1 << width
         out[name] = v
     return out
 

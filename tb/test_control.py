@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 
@@ -16,20 +18,24 @@ except ImportError:  # pragma: no cover
     cocotb = None
 
 
-def _state(dut):
-    from rtl.control import state_layout
+@functools.cache
+def _layouts():
+    """The state and condition layouts, made once: the testbench reads and drives them every cycle."""
+    from rtl.control import condition_layout, state_layout
 
-    bits = unpack(state_layout(), int(dut.state.value))
+    return state_layout(), condition_layout()
+
+
+def _state(dut):
+    bits = unpack(_layouts()[0], int(dut.state.value))
     on = [s for s in STATES if bits[s]]
     assert len(on) == 1, f"state not one-hot: {on}"
     return on[0]
 
 
 async def _drive(dut, values):
-    from rtl.control import condition_layout
-
     await FallingEdge(dut.clk)
-    dut.cond.value = pack(condition_layout(), **{k: int(v) for k, v in values.items()})
+    dut.cond.value = pack(_layouts()[1], **{k: int(v) for k, v in values.items()})
 
 
 if cocotb:
