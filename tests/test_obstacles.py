@@ -112,6 +112,37 @@ def test_head_height_branch_is_an_overhang():
     assert ob.height_lo_m == pytest.approx(1.45, abs=0.05)
 
 
+@pytest.mark.parametrize("along_rows", [True, False])
+def test_a_box_textured_only_down_the_columns_is_not_trusted_for_obstacles(along_rows):
+    """A head-height region whose image varies only from row to row (a lintel's horizontal edges:
+    nothing for a matcher to match along the epipolar line) gives no obstacle when the texture is
+    measured along the rows (the default), one when it is measured in 9x9 windows; the same region
+    with texture along its rows is an obstacle either way."""
+    from warner.obstacles import texture_mask
+
+    rows = np.arange(0, 480, 4)
+    d, rows = floor_map(rows=rows)
+    d = paint_box(d, rows, CAM, -0.8, 0.8, 1.5, 1.75, 1.5)
+    rng = np.random.default_rng(7)
+    left = rng.integers(0, 256, (len(rows), CAM.width)).astype(np.float32)
+    box = np.isfinite(d) & (d > CAM.fb / 1.6) & (rows[:, None] < CAM.cy)
+    down = np.repeat(rng.integers(0, 256, len(rows)).astype(np.float32)[:, None], CAM.width, axis=1)
+    on = np.flatnonzero(box.any(axis=1))  # the box's rows and two more each side, across the image
+    band = ((np.arange(len(rows)) >= on[0] - 2) & (np.arange(len(rows)) <= on[-1] + 2))[:, None] & \
+        np.ones_like(box)
+    left_rows = np.where(band, down, left)
+    params = DetectorParams(texture_along_rows=along_rows, min_confidence=-1)
+    inner = box & np.roll(box, 6, axis=1) & np.roll(box, -6, axis=1)  # windows inside it
+    inner &= np.roll(inner, 2, axis=0) & np.roll(inner, -2, axis=0)
+    mask = texture_mask(left_rows, params.texture_min, 4, along_rows=True)
+    assert inner.sum() > 500 and not mask[inner].any() and mask[~band].mean() > 0.9
+    assert texture_mask(left_rows, params.texture_min, 4)[inner].all()
+    dets = detect(d, CAM, rows, params, left=left_rows).detections
+    assert any(ob.in_path and ob.kind == "overhang" for ob in dets) is (not along_rows)
+    dets = detect(d, CAM, rows, params, left=left).detections
+    assert any(ob.in_path and ob.kind == "overhang" for ob in dets)
+
+
 def test_something_above_the_head_is_ignored():
     d, rows = floor_map()
     d = paint_box(d, rows, CAM, -0.8, 0.8, 2.1, 2.3, 3.0)

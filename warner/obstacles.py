@@ -57,6 +57,7 @@ class DetectorParams:
     max_range_m: float = 8.0          # farther is not a warning (6.7 s at walking speed)
     median_ksize: int = 5             # median filter of the disparity (0: none)
     texture_min: float = 1.5          # grey levels: local std below this is "flat", not trusted
+    texture_along_rows: bool = True   # obstacles: the std along the rows too (texture_mask)
     min_confidence: float = 0.5       # the two images must agree (NCC) at the map's disparity
     disparity_sigma_px: float = 0.5   # disparity noise behind the floor tolerance
     floor_k: float = 2.5              # floor tolerance: floor_k sigma of the height ...
@@ -282,11 +283,20 @@ def _box(sel: np.ndarray, rows: np.ndarray) -> tuple:
     return (int(cc.min()), int(rows[rr.min()]), int(cc.max()), int(rows[rr.max()]))
 
 
-def texture_mask(left: np.ndarray, min_std: float, step: int = 1, col_step: int = 1) -> np.ndarray:
+def texture_mask(left: np.ndarray, min_std: float, step: int = 1, col_step: int = 1,
+                 along_rows: bool = False) -> np.ndarray:
     """Pixels whose neighbourhood (9 columns by about 9 image rows) has a grey-level std >= min_std
-    (at every ``col_step``-th column)."""
+    (at every ``col_step``-th column). ``along_rows``: the std along each row's 9 columns, averaged
+    over the rows, so that only texture along the epipolar line counts; a horizontal edge (a lintel,
+    a shelf, the top of a wall) varies down the columns but not along a row, and gives the matcher
+    nothing to match (the aperture problem)."""
     img = cv2.blur(np.asarray(left, np.float32), (5, 1))
-    k = (9, max(1, 9 // step) | 1)
+    rows_k = max(1, 9 // step) | 1
+    if along_rows:
+        mean = cv2.blur(img, (9, 1))[:, ::col_step]
+        var = cv2.blur(cv2.blur(img * img, (9, 1))[:, ::col_step] - mean * mean, (1, rows_k))
+        return var >= np.float32(min_std) ** 2
+    k = (9, rows_k)
     mean = cv2.blur(img, k)[:, ::col_step]
     var = cv2.blur(img * img, k)[:, ::col_step] - mean * mean
     return var >= np.float32(min_std) ** 2
@@ -349,6 +359,13 @@ def _robust_detect(d, rows, cam: Camera, p: DetectorParams, left=None, right=Non
     if df.shape[1] != len(cols):
         raise ValueError(f"a prepared map of {df.shape[1]} columns does not hold every {cs}-th of "
                          f"{cam.width}")
+    if left is not None and p.texture_along_rows and p.texture_min > 0:
+        # Obstacles only from disparities with texture along the row (the ground estimate, which
+        # reads the trusted map before this, keeps the floor's foreshortened texture): a horizontal
+        # edge, a door's lintel, gives a line matcher no horizontal cue, and its guess there
+        # made a phantom head-height obstacle (docs/warning.md, session 9).
+        df = np.where(texture_mask(left, p.texture_min, step, cs, along_rows=True)[:, :df.shape[1]], df,
+                      np.float32(np.nan))
     fdet = _robust_regions(df, rows, cols, cam, p, step, cs)
     fdet.col_step, fdet.width = cs, cam.width
     return fdet
