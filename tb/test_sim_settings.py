@@ -1,5 +1,8 @@
 """The simulation plumbing (sim/hdl.py): SimSettings, the model cache and its key, run folders of their
-own, and a process environment left as it was. A tiny counter on Icarus (builds in a second).
+own, and a process environment left as it was. A tiny counter on Icarus (builds in a second). And the
+testbenches' ``pack`` and ``unpack`` (tb/common.py): exactly Amaranth's bits and fields
+(``Layout.const``, a layout constant's fields) for the layouts the testbenches drive and read, with
+values in and out of each field's range.
 
 The counter's Verilog carries a fresh token per pytest run, so the first build of each test is a real
 one and the cache is exercised, not just found full.
@@ -16,6 +19,9 @@ import threading
 import uuid
 
 import pytest
+from hypothesis import given
+from hypothesis import settings as hypothesis_settings
+from hypothesis import strategies as st
 
 from sim.hdl import MODEL_DONE, MODELS, ROOT, RUNS, SimSettings, build, model_key, run_cocotb, tool_env
 
@@ -269,3 +275,60 @@ def test_cached_verilog_elaborates_once_per_key(monkeypatch, tmp_path):
     assert len(list((tmp_path / "verilog").glob("inc-*.v"))) == 2
     monkeypatch.setenv("SEEING_EYE_VERILOG_CACHE", "0")
     assert cached_verilog(make, "inc", ["Inc", token]) == first and len(made) == 3
+
+
+# ---- the testbenches' pack and unpack (tb/common.py) --------------------------------------------
+LAYOUT_NAMES = ("state", "condition", "pixel", "word_segment", "segment", "total", "signed")
+
+
+def _layout(name):
+    """The layouts the testbenches drive and read (imported here, not at the top: this module is
+    also the counter's cocotb test module, imported in every simulation of it)."""
+    from amaranth.lib import data
+
+    from golden.config import Config, preset
+    from rtl.control import condition_layout, state_layout
+    from rtl.fitness import segment_layout, total_layout
+    from rtl.smoother import pixel_layout, word_layout
+
+    return {
+        "state": state_layout, "condition": condition_layout,
+        "pixel": lambda: pixel_layout(Config()), "word_segment": lambda: word_layout(preset("segment")),
+        "segment": lambda: segment_layout(preset("segment"), 4), "total": lambda: total_layout(Config(), 4),
+        "signed": lambda: data.StructLayout({"a": data.signed(5), "b": data.unsigned(3),
+                                             "c": data.signed(1)}),
+    }[name]()
+
+
+def _plain(layout):
+    from amaranth.hdl import ShapeCastable
+
+    return [name for name, field in layout if not isinstance(field.shape, ShapeCastable)]
+
+
+@pytest.mark.parametrize("name", LAYOUT_NAMES)
+@hypothesis_settings(max_examples=150, deadline=None)
+@given(data_=st.data())
+def test_pack_and_unpack_are_amaranths(name, data_):
+    from common import pack, unpack
+
+    layout = _layout(name)
+    names = _plain(layout)
+    fields = data_.draw(st.dictionaries(st.sampled_from(names), st.integers(-(1 << 40), 1 << 40)))
+    assert pack(layout, **fields) == layout.const(fields).as_bits()
+    bits = data_.draw(st.integers(0, (1 << layout.size) - 1))
+    const = layout.from_bits(bits)
+    assert unpack(layout, bits) == {field: const[field] for field in names}
+
+
+def test_pack_falls_back_to_amaranth_for_a_nested_layout():
+    """An array field (the fitness citizen's genes) is packed by Layout.const itself."""
+    from common import pack
+    from golden.config import Config
+    from rtl.fitness import tagged_citizen_layout
+
+    layout = tagged_citizen_layout(Config(), 4)
+    genes = list(range(-16, 16))
+    assert pack(layout, genes=genes, tag=9) == layout.const({"genes": genes, "tag": 9}).as_bits()
+    with pytest.raises(ValueError, match="not a part of the layout"):
+        pack(layout, nope=1)
