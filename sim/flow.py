@@ -190,8 +190,9 @@ def _config_summary(cfg: Config) -> dict:
 def block_verilog(name: str, cfg: Config) -> str:
     """The Verilog-2001 of block ``name`` (:data:`BLOCKS`) for ``cfg``, top module
     :func:`module_name`, tidied (:func:`tidy`). Elaborated once per block, configuration and design
-    source (:func:`sim.hdl.cached_verilog`, ``build/verilog/``): the board takes some 10 s, every block
-    together about 40 s, and ``verilog``, ``synth`` and the lint tests read the same text."""
+    source (:func:`sim.hdl.cached_verilog`, ``build/verilog/``): the fifteen blocks take about a
+    minute of CPU to elaborate (the board and the Top most of it), and ``verilog``, ``synth`` and the
+    lint tests read the same text."""
     block = BLOCKS_BY_NAME[name]
     return tidy(cached_verilog(lambda: block.make(cfg), module_name(name),
                                ["flow", name, _config_summary(cfg)]))
