@@ -40,10 +40,11 @@ TRUTH = [(sc, hd, s, None) for s in (120, 160) for hd in ("level", "pitched", "b
 
 
 def run(matcher: str, offset: int, cache: str, height_band_m: float = 0.0, sequences=None,
-        speed_gate: bool = False) -> list:
+        speed_gate: bool = False, replace_unconfirmed: bool = False) -> list:
     """One draw: every sequence of the set through the chain, the RANSAC seeds offset by ``offset``
     (``GroundParams.ransac_seed``); ``height_band_m``: ``GroundParams.height_band_m``."""
-    params = GroundParams(ransac_seed=offset, height_band_m=height_band_m)
+    params = GroundParams(ransac_seed=offset, height_band_m=height_band_m,
+                          replace_unconfirmed=replace_unconfirmed)
     out = []
     for sc, hd, s, mf in sequences or (SEGMENT if matcher == "segment" else TRUTH):
         seq = load_sequence(sc, s, 10.0, 4, cache, None, mf, EVAL_DURATIONS.get((sc, 10.0)), head=hd,
@@ -107,6 +108,8 @@ def main(argv=None) -> int:
     ap.add_argument("--height-band-m", type=float, default=0.0,
                     help="GroundParams.height_band_m (0: the warner's default, off)")
     ap.add_argument("--speed-gate", action="store_true", help="TrackerParams.speed_gate (default off)")
+    ap.add_argument("--replace-unconfirmed", action="store_true",
+                    help="GroundParams.replace_unconfirmed (default off)")
     ap.add_argument("--sequences",
                     help="instead of the set: scene:head:seed[:max_frames], comma-separated (e.g. "
                          "bin:level:120,doorway:bobbing:120); a segment map not in --cache is computed "
@@ -123,7 +126,7 @@ def main(argv=None) -> int:
             seqs.append((f[0], f[1], int(f[2]), int(f[3]) if len(f) > 3 else None))
     rows = []
     for off in (int(x) for x in a.draws.split(",")):
-        rows += run(a.matcher, off, a.cache, a.height_band_m, seqs, a.speed_gate)
+        rows += run(a.matcher, off, a.cache, a.height_band_m, seqs, a.speed_gate, a.replace_unconfirmed)
     print(report(rows))
     if a.json:
         with open(a.json, "w") as f:

@@ -97,6 +97,9 @@ class GroundParams:
                                       # floor beyond a stair's edge or a tread is a drop-off, not the ground
     settle_frames: int = 5            # ... once this many measurements have been taken (the first
                                       # one, with no history, may be 10-15 cm off with a level camera)
+    replace_unconfirmed: bool = False  # the walk's first estimate, until settled, is replaced by a
+                                       # measurement that disagrees with it instead of refusing it
+                                       # (off: measured in docs/warning.md, session 9)
     height_band_m: float = 0.0        # > 0: also refit on the pixels whose disparity places them within
                                       # this height of the plane (plane_tol_px there), and take that near
                                       # floor's plane when the far pixels pull the height by more
@@ -440,6 +443,7 @@ class GroundEstimator:
         self.frames = 0
         self.prior_given = bool(prior_given)
         self.n_good = 0             # measurements taken since the filter (re)started
+        self.settled = False        # settle_frames measurements in a row taken once
 
     def update(self, disparity, rows, t_s: float, map_col_step: int = 1) -> GroundEstimate:
         """One frame's map at time ``t_s`` (every ``map_col_step``-th image column): the estimate the
@@ -471,7 +475,16 @@ class GroundEstimator:
                 self.last_good_t = t_s
                 self.refused = []
                 self.n_good += 1
+                self.settled |= self.n_good >= p.settle_frames
                 return self._estimate("measured", fit, "")
+            if p.replace_unconfirmed and 0 < self.n_good < p.settle_frames and not self.settled:
+                # the walk's first estimate, from fewer than settle_frames measurements, and this one
+                # disagrees: it was never confirmed (a first plane may fit a wall or a lintel), so the
+                # filter starts again from this measurement rather than let it refuse every later one
+                self.x, self.P = z, R
+                self.last_good_t, self.refused, self.n_good = t_s, [], 1
+                return self._estimate("measured", fit, "unconfirmed estimate replaced: this measurement "
+                                                       "disagreed with it")
             # refused; a run of refusals that agree with each other restarts the filter
             self.refused.append((t_s, z, R))
             self.refused = [e for e in self.refused if e[0] > t_s - p.relock_s - 1e-9]
