@@ -118,6 +118,36 @@ def test_evaluate_runs_only_the_named_matcher(tmp_path, capsys):
     assert {r["matcher"] for r in rows} == {"segment"}, stdout
 
 
+def test_two_runs_fill_one_cache_without_sharing_a_file(tmp_path):
+    """Two evaluations writing the same cache file at once (two ``warn --evaluate`` runs with one
+    ``--cache``): each writes a temporary file of its own, so neither fails and the file is whole.
+    With one temporary name for both, one run's rename found the file gone."""
+    import threading
+
+    from warner.evaluate import _save_npz
+
+    path = str(tmp_path / "disp-x.npz")
+    errors = []
+
+    def write(k):
+        try:
+            for _ in range(40):
+                _save_npz(path, disparity=np.full((50, 64), k, np.float16), seconds=float(k))
+        except Exception as exc:  # pragma: no cover - the failure this test is for
+            errors.append(exc)
+
+    threads = [threading.Thread(target=write, args=(k,)) for k in (1, 2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert errors == []
+    with np.load(path) as z:
+        assert z["disparity"].shape == (50, 64) and float(z["seconds"]) in (1.0, 2.0)
+        assert (z["disparity"] == z["seconds"]).all()   # one writer's file, whole
+    assert os.listdir(tmp_path) == ["disp-x.npz"]       # no temporary file left
+
+
 def refused(argv, capsys, out, fragment):
     code, _, err = run(argv + ["--out", str(out)], capsys)
     assert code == 2

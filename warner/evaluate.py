@@ -31,10 +31,12 @@ line step and matcher, so the detector can be re-run without re-matching. ``prog
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
 import os
+import tempfile
 import time
 from dataclasses import dataclass
 
@@ -141,9 +143,23 @@ def load_sequence(name: str, seed: int, fps: float, line_step: int, cache: str |
         L = R = np.zeros((0,), np.uint8)
     G = G.astype(np.float16).astype(np.float32)   # as the cache keeps it: the same results either way
     if path:
-        np.savez(path + ".tmp.npz", left=L, right=R, gt=G.astype(np.float16), ids=ids, truth=json.dumps(tr))
-        os.replace(path + ".tmp.npz", path)
+        _save_npz(path, left=L, right=R, gt=G.astype(np.float16), ids=ids, truth=json.dumps(tr))
     return Sequence(scene, rows, L if images else None, R if images else None, G, ids, tr, heads)
+
+
+def _save_npz(path: str, **arrays) -> None:
+    """Write a cache file whole or not at all: into a temporary file of its own beside it (two runs
+    filling one cache never share it), then renamed into place."""
+    fd, tmp = tempfile.mkstemp(prefix=os.path.basename(path) + ".", suffix=".tmp.npz",
+                               dir=os.path.dirname(path) or ".")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            np.savez(f, **arrays)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
 
 
 def match_rows(left, right, rows, cam: Camera, matcher: str, frame_seed: int, config: Config | None = None):
@@ -187,8 +203,7 @@ def disparity_maps(seq: Sequence, matcher: str, cache: str | None = None, progre
     bar.close()
     secs = (time.perf_counter() - t0) / max(1, len(seq.left))
     if path:
-        np.savez(path + ".tmp.npz", disparity=out.astype(np.float16), seconds=secs)
-        os.replace(path + ".tmp.npz", path)
+        _save_npz(path, disparity=out.astype(np.float16), seconds=secs)
     return out, secs
 
 
