@@ -370,6 +370,27 @@ def test_one_frame_blips_are_not_confirmed(rng):
     assert not confirmed
 
 
+@pytest.mark.parametrize("fps", [10.0, 30.0])
+def test_a_drop_off_is_confirmed_only_when_seen_in_nearly_every_frame(fps):
+    """A gap in the floor is part of the static scene: once in view it is in every frame's map. A
+    drop-off seen in 3 of every 5 frames (a glossy floor's flickering mirror patch, approaching at
+    walking speed) is never confirmed, though an obstacle seen as often is; a drop-off seen in 4 of
+    every 5 frames is (TrackerParams.drop_confirm_fraction, 0.8, against confirm_fraction's 0.6)."""
+    def confirmed(kind, seen_of_5, params=TrackerParams()):
+        tr = Tracker(fps, params)
+        out = False
+        for k in range(int(2 * fps)):
+            t = k / fps
+            dets = [det(5.0 - 1.2 * t, kind=kind)] if (k % 5) < seen_of_5 else []
+            out |= any(s.confirmed for s in tr.update(dets, t))
+        return out
+
+    assert not confirmed("drop-off", 3)
+    assert confirmed("obstacle", 3)
+    assert confirmed("drop-off", 4)
+    assert confirmed("drop-off", 3, TrackerParams(drop_confirm_fraction=0.6))
+
+
 def test_a_track_leaving_below_the_view_is_predicted():
     tr = Tracker(10.0)
     for k in range(20):

@@ -1,7 +1,7 @@
 """Obstacle tracks over frames and their time to impact.
 
 :class:`Tracker` associates regions over frames, confirms a track only when it is seen in most of the
-recent frames (agreement over frames), and estimates time to impact from a robust straight-line fit
+recent frames (agreement over frames; a drop-off in nearly all of them), and estimates time to impact from a robust straight-line fit
 of distance against time over the last ``window_s`` seconds (Theil-Sen slope): TTI = distance /
 closing speed. A track that leaves through the bottom of the image (the walker is about to reach it)
 is predicted along its fitted line for up to ``coast_bottom_s``.
@@ -32,6 +32,9 @@ class TrackerParams:
     min_fit_span_s: float = 0.3
     confirm_s: float = 0.5        # agreement over frames: seen in ...
     confirm_fraction: float = 0.6  # ... this share of the frames of the last confirm_s (at least 3)
+    drop_confirm_fraction: float = 0.8  # a drop-off's share: a gap in the floor is part of the static
+                                        # scene, in every frame's map once in view; a glossy floor's
+                                        # mirror patches flicker (docs/warning.md, 2026-12-24)
     max_miss_s: float = 0.35      # an unseen track lives this long ...
     coast_bottom_s: float = 2.0   # ... or this long when it left through the bottom of the image
     min_closing_m_s: float = 0.15  # slower closing: no impact expected
@@ -244,4 +247,5 @@ class Tracker:
         p = self.p
         n_win = max(3, int(round(p.confirm_s * self.fps)))
         recent = [s for s in tr.seen if s > t - n_win / self.fps + 1e-9]
-        tr.confirmed = tr.confirmed or len(recent) >= max(3, math.ceil(p.confirm_fraction * n_win))
+        share = p.drop_confirm_fraction if tr.kind == "drop-off" else p.confirm_fraction
+        tr.confirmed = tr.confirmed or len(recent) >= max(3, math.ceil(share * n_win))
