@@ -376,7 +376,7 @@ def test_a_drop_off_is_confirmed_only_when_seen_in_nearly_every_frame(fps):
     drop-off seen in 3 of every 5 frames (a glossy floor's flickering mirror patch, approaching at
     walking speed) is never confirmed, though an obstacle seen as often is; a drop-off seen in 4 of
     every 5 frames is (TrackerParams.drop_confirm_fraction, 0.8, against confirm_fraction's 0.6)."""
-    def confirmed(kind, seen_of_5, params=TrackerParams()):
+    def confirmed(kind, seen_of_5, params=None):
         tr = Tracker(fps, params)
         out = False
         for k in range(int(2 * fps)):

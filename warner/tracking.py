@@ -1,10 +1,11 @@
 """Obstacle tracks over frames and their time to impact.
 
 :class:`Tracker` associates regions over frames, confirms a track only when it is seen in most of the
-recent frames (agreement over frames; a drop-off in nearly all of them), and estimates time to impact from a robust straight-line fit
-of distance against time over the last ``window_s`` seconds (Theil-Sen slope): TTI = distance /
-closing speed. A track that leaves through the bottom of the image (the walker is about to reach it)
-is predicted along its fitted line for up to ``coast_bottom_s``.
+recent frames (agreement over frames; a drop-off in nearly all of them), and estimates time to
+impact from a robust straight-line fit of distance against time over the last ``window_s`` seconds
+(Theil-Sen slope): TTI = distance / closing speed. A track that leaves through the bottom of the
+image (the walker is about to reach it) is predicted along its fitted line for up to
+``coast_bottom_s``.
 
 A detection joins a track only within the gate around its prediction (``gate_m`` plus ``gate_rel``
 of the distance) and, with ``speed_gate``, no farther from the track's last distance than
