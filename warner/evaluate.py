@@ -36,8 +36,8 @@ import dataclasses
 import json
 import math
 import os
-import tempfile
 import time
+import uuid
 from dataclasses import dataclass
 
 import numpy as np
@@ -150,10 +150,9 @@ def load_sequence(name: str, seed: int, fps: float, line_step: int, cache: str |
 def _save_npz(path: str, **arrays) -> None:
     """Write a cache file whole or not at all: into a temporary file of its own beside it (two runs
     filling one cache never share it), then renamed into place."""
-    fd, tmp = tempfile.mkstemp(prefix=os.path.basename(path) + ".", suffix=".tmp.npz",
-                               dir=os.path.dirname(path) or ".")
+    tmp = f"{path}.{os.getpid()}-{uuid.uuid4().hex[:8]}.tmp.npz"
     try:
-        with os.fdopen(fd, "wb") as f:
+        with open(tmp, "xb") as f:
             np.savez(f, **arrays)
         os.replace(tmp, path)
     except BaseException:
