@@ -182,6 +182,33 @@ def test_a_sudden_change_of_pitch_is_taken_once_it_lasts():
     assert est.x[0] == pytest.approx(30.0, abs=0.2)
 
 
+def test_an_unmeasured_ground_returns_to_the_heads_posture(rng):
+    """A bobbing head (pitch 10 +- 4 degrees at 1.8 Hz) followed for 2 s, last measured at the top
+    of a bob; then no ground for 1.5 s. The fallback starts from the last estimate and returns to
+    the median of the last 3 s of measurements (``revert_s`` = 1 s): after 1.5 s it is within a
+    degree of the posture, 10 degrees. With ``revert_s=0`` (the estimate held) it stays at the
+    bob's top."""
+    def walk(params):
+        est = GroundEstimator(CAM, 10.0, params)
+        times = np.arange(0, 21) / 10
+        phase = math.pi / 2 - 2 * math.pi * 1.8 * times[-1]   # the last measured frame: a bob's top
+        for t in times:
+            pitch = 10 + 4 * math.sin(2 * math.pi * 1.8 * t + phase)
+            g = est.update(noisy(floor_map(pose_camera(pitch)), rng, outliers=0.0), ROWS, float(t))
+            assert g.source == "measured"
+        last = g.pitch_deg
+        empty = np.full((len(ROWS), CAM.width), np.nan, np.float32)
+        for k in range(1, 16):
+            g = est.update(empty, ROWS, float(times[-1] + k / 10))
+            assert g.source == "fallback"
+        return last, g.pitch_deg
+
+    last, held = walk(GroundParams(revert_s=0.0))
+    assert last > 12.5 and held == pytest.approx(last, abs=1e-9)
+    last, back = walk(GroundParams())
+    assert last > 12.5 and back == pytest.approx(10.0, abs=1.0)
+
+
 def test_a_bobbing_head_is_followed_not_smoothed_away(rng):
     """Pitch 10 +- 4 degrees at 1.8 Hz seen at 10 fps: the filtered pitch stays within 0.5 degrees."""
     est = GroundEstimator(CAM, 10.0)

@@ -391,6 +391,28 @@ def test_a_drop_off_is_confirmed_only_when_seen_in_nearly_every_frame(fps):
     assert confirmed("drop-off", 3, TrackerParams(drop_confirm_fraction=0.6))
 
 
+def test_a_drop_off_closing_faster_than_a_walk_has_no_time_to_impact(rng):
+    """A drop-off is static: it closes at the walker's own speed. A drop-off track whose distances
+    fall at 2.8 m/s (a track hopping from one floor patch to a nearer one) gets no time to impact,
+    while seen or coasting (``max_drop_closing_m_s``, 2 m/s); an obstacle closing at 2.8 m/s (a
+    person walking towards the walker) and a drop-off approached at 1.2 m/s both get one."""
+    def last_tti(kind, speed, frames=12, coast=2):
+        tr = Tracker(10.0)
+        for k in range(frames):
+            states = tr.update([det(6.0 - speed * k / 10 + float(rng.normal(0, 0.02)), kind=kind)], k / 10)
+        ttis = [states[0].tti_s]
+        for k in range(frames, frames + coast):
+            states = tr.update([], k / 10)
+            ttis.append(states[0].tti_s if states else math.inf)
+        return ttis
+
+    assert all(math.isinf(v) for v in last_tti("drop-off", 2.8))
+    fast = last_tti("obstacle", 2.8)
+    assert fast[0] == pytest.approx((6.0 - 2.8 * 1.1) / 2.8, rel=0.1) and math.isfinite(fast[1])
+    walk = last_tti("drop-off", 1.2)
+    assert walk[0] == pytest.approx((6.0 - 1.2 * 1.1) / 1.2, rel=0.1) and math.isfinite(walk[1])
+
+
 def test_a_track_leaving_below_the_view_is_predicted():
     tr = Tracker(10.0)
     for k in range(20):
@@ -411,8 +433,10 @@ def test_a_region_at_another_distance_is_another_track_not_a_fast_approach():
     gate allows 0.5 m + 25 % of 5.5 m) and the jump reads as a closing speed. A real approach, seen
     every frame at 1.2 m/s, still passes the gate."""
     seen = [(0.0, 5.6), (0.1, 5.55), (0.2, 5.5), (0.5, 3.9), (0.6, 4.3), (0.7, 3.95), (0.8, 4.25)]
+    # the gate alone: no cap on a drop-off's closing speed (the default cap, 2 m/s, also gives the
+    # joined track no time to impact: test_a_drop_off_closing_faster_than_a_walk_has_no_time_to_impact)
     for gate, joined in ((True, False), (False, True)):
-        tr = Tracker(10.0, TrackerParams(speed_gate=gate))
+        tr = Tracker(10.0, TrackerParams(speed_gate=gate, max_drop_closing_m_s=math.inf))
         ids = set()
         for t, z in seen:
             states = tr.update([det(z, kind="drop-off")], t)

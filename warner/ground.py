@@ -30,7 +30,11 @@ give the camera height ``H = B / |(a, b, c / f)|``, the pitch ``asin(n_z)`` and 
 measurement noise is the fit's standard error with a floor), and gates them: a measurement more
 than ``gate_sigma`` standard deviations from the prediction is refused (a lower floor beyond a stair,
 a wall). When the ground is not measured, or refused, the estimate is the last good one, marked
-``source="fallback"``; before any measurement it is the prior (the camera the user gave, or the
+``source="fallback"``, and from the second such frame on it returns to the median of the
+measurements of the last ``revert_window_s`` (time constant ``revert_s``): a head's pose varies
+about its posture, so the last good estimate (a bob's extreme, or a plane half on the floor beyond
+a stair's edge as that floor leaves the view) ages into the posture; before any measurement it is
+the prior (the camera the user gave, or the
 default glasses camera), ``source="prior"``. Once settled (after ``settle_frames`` measurements),
 a measured height more than ``max_height_step_m`` (0.1 m) from the estimate is refused outright:
 the wearer's eye height does not jump, so that plane is a stair's tread or the floor beyond a
@@ -105,6 +109,12 @@ class GroundParams:
                                       # floor's plane when the far pixels pull the height by more
                                       # (_refit: a lower floor beyond a stair); 0 (default): off. 0.1
                                       # was measured (2026-12-21, warn8) and not adopted
+    revert_s: float = 1.0             # while the ground is not measured, the estimate returns to the
+                                      # median of the measurements of the last revert_window_s with this
+                                      # time constant: a head's pose varies about its posture, and the
+                                      # last estimate before the floor left the view (a stair's edge
+                                      # under it) is the least trustworthy one; 0: held (before 2026-12-24)
+    revert_window_s: float = 3.0
     ransac_seed: int = 0              # frame k's RANSAC is seeded with ransac_seed + k (another value
                                       # is another draw: scripts/eval_ground_draws.py judges over several)
 
@@ -115,6 +125,9 @@ class GroundParams:
             raise ValueError(f"bin_px must be positive, not {self.bin_px!r}")
         if not 0 < self.min_height_m < self.max_height_m:
             raise ValueError(f"height range {self.min_height_m!r}..{self.max_height_m!r} m is empty")
+        if not (self.revert_s >= 0 and self.revert_window_s > 0):
+            raise ValueError(f"revert_s must be >= 0 and revert_window_s > 0, not {self.revert_s!r} and "
+                             f"{self.revert_window_s!r}")
         if not (isinstance(self.ransac_seed, int) and self.ransac_seed >= 0):
             raise ValueError(f"ransac_seed must be a non-negative integer, not {self.ransac_seed!r}")
 
@@ -444,6 +457,7 @@ class GroundEstimator:
         self.prior_given = bool(prior_given)
         self.n_good = 0             # measurements taken since the filter (re)started
         self.settled = False        # settle_frames measurements in a row taken once
+        self.taken: list = []       # (t, measurement) taken in the last revert_window_s
 
     def update(self, disparity, rows, t_s: float, map_col_step: int = 1) -> GroundEstimate:
         """One frame's map at time ``t_s`` (every ``map_col_step``-th image column): the estimate the
@@ -454,6 +468,9 @@ class GroundEstimator:
         if self.last_good_t is not None:
             # predict: the head may have moved; never so far that a lower floor passes the gate
             self.P = np.minimum(self.P + (self.q * dt) ** 2, self.p_cap)
+            if p.revert_s > 0 and self.last_good_t < t_s - dt - 1e-9 and len(self.taken) >= p.settle_frames:
+                mean = np.median(np.array([e[1] for e in self.taken]), axis=0)
+                self.x = mean + (self.x - mean) * math.exp(-dt / p.revert_s)
         predicted = None
         if self.last_good_t is not None or self.prior_given:
             predicted = tuple(self.x) + tuple(np.sqrt(self.P))
@@ -475,6 +492,7 @@ class GroundEstimator:
                 self.last_good_t = t_s
                 self.refused = []
                 self.n_good += 1
+                self.taken = [e for e in self.taken if e[0] > t_s - p.revert_window_s] + [(t_s, z)]
                 self.settled |= self.n_good >= p.settle_frames
                 return self._estimate("measured", fit, "")
             if p.replace_unconfirmed and 0 < self.n_good < p.settle_frames and not self.settled:
@@ -482,7 +500,7 @@ class GroundEstimator:
                 # disagrees: it was never confirmed (a first plane may fit a wall or a lintel), so the
                 # filter starts again from this measurement rather than let it refuse every later one
                 self.x, self.P = z, R
-                self.last_good_t, self.refused, self.n_good = t_s, [], 1
+                self.last_good_t, self.refused, self.n_good, self.taken = t_s, [], 1, [(t_s, z)]
                 return self._estimate("measured", fit, "unconfirmed estimate replaced: this measurement "
                                                        "disagreed with it")
             # refused; a run of refusals that agree with each other restarts the filter
@@ -497,6 +515,7 @@ class GroundEstimator:
                 self.last_good_t = t_s
                 self.refused = []
                 self.n_good = 1
+                self.taken = [(t_s, z)]
                 return self._estimate("measured", fit, "")
             names = ("pitch", "roll", "height")
             bad = [names[k] for k in range(3) if not gate[k]]

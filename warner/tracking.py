@@ -42,6 +42,8 @@ class TrackerParams:
     significance: float = 3.0      # ... and the closing speed must be this many standard errors
     min_scatter_m: float = 0.02    # floor of the distance scatter behind the standard error
     max_closing_m_s: float = 3.0   # faster: not a walking approach, the fit is not trusted
+    max_drop_closing_m_s: float = 2.0  # a drop-off is static: it closes at the walker's own speed, and
+                                       # faster than a brisk walk is a track jumping between patches
     gate_m: float = 0.5
     gate_rel: float = 0.25
     speed_gate: bool = False       # a detection is no farther from the track's last distance than
@@ -182,7 +184,7 @@ class Tracker:
                     continue
                 tr.distance_m = zp
                 closing = -tr.slope if tr.slope is not None else 0.0
-                tr.tti_s = zp / closing if closing >= p.min_closing_m_s else math.inf
+                tr.tti_s = zp / closing if self._approaching(tr, closing) else math.inf
             self._confirm(tr, t)
             alive.append(tr)
         self.tracks = self._merge(alive)
@@ -214,7 +216,7 @@ class Tracker:
             tr.coasting = False
             zp = self._predict(tr, t)
             tr.distance_m = max(min(zp, d.distance_m), 0.0)
-            tr.tti_s = tr.distance_m / -tr.slope if -tr.slope >= p.min_closing_m_s else math.inf
+            tr.tti_s = tr.distance_m / -tr.slope if self._approaching(tr, -tr.slope) else math.inf
             tr.history[-1] = tr.history[-1][:5] + (True,)
             return
         tr.history.append((t, d.distance_m, d.x_m, d.bearing_deg, d.in_path, d.touches_bottom))
@@ -241,8 +243,14 @@ class Tracker:
             if closing <= p.max_closing_m_s:
                 tr.slope, tr.intercept_t = slope, icpt
                 tr.distance_m = max(icpt + slope * t, 0.0)
-                if closing >= max(p.min_closing_m_s, p.significance * se):
+                if closing >= p.significance * se and self._approaching(tr, closing):
                     tr.tti_s = tr.distance_m / closing
+
+    def _approaching(self, tr: Track, closing: float) -> bool:
+        """Does a closing speed (m/s) mean an approach, with a time to impact? At least
+        ``min_closing_m_s``; for a drop-off at most ``max_drop_closing_m_s``."""
+        p = self.p
+        return closing >= p.min_closing_m_s and (tr.kind != "drop-off" or closing <= p.max_drop_closing_m_s)
 
     def _confirm(self, tr: Track, t: float):
         p = self.p
