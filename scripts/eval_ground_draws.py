@@ -40,11 +40,12 @@ TRUTH = [(sc, hd, s, None) for s in (120, 160) for hd in ("level", "pitched", "b
 
 
 def run(matcher: str, offset: int, cache: str, height_band_m: float = 0.0, sequences=None,
-        speed_gate: bool = False, replace_unconfirmed: bool = False) -> list:
+        speed_gate: bool = False, replace_unconfirmed: bool | None = None) -> list:
     """One draw: every sequence of the set through the chain, the RANSAC seeds offset by ``offset``
-    (``GroundParams.ransac_seed``); ``height_band_m``: ``GroundParams.height_band_m``."""
-    params = GroundParams(ransac_seed=offset, height_band_m=height_band_m,
-                          replace_unconfirmed=replace_unconfirmed)
+    (``GroundParams.ransac_seed``); ``height_band_m``: ``GroundParams.height_band_m``;
+    ``replace_unconfirmed``: ``GroundParams.replace_unconfirmed`` (None: the warner's default)."""
+    chosen = {} if replace_unconfirmed is None else {"replace_unconfirmed": replace_unconfirmed}
+    params = GroundParams(ransac_seed=offset, height_band_m=height_band_m, **chosen)
     out = []
     for sc, hd, s, mf in sequences or (SEGMENT if matcher == "segment" else TRUTH):
         seq = load_sequence(sc, s, 10.0, 4, cache, None, mf, EVAL_DURATIONS.get((sc, 10.0)), head=hd,
@@ -108,8 +109,9 @@ def main(argv=None) -> int:
     ap.add_argument("--height-band-m", type=float, default=0.0,
                     help="GroundParams.height_band_m (0: the warner's default, off)")
     ap.add_argument("--speed-gate", action="store_true", help="TrackerParams.speed_gate (default off)")
-    ap.add_argument("--replace-unconfirmed", action="store_true",
-                    help="GroundParams.replace_unconfirmed (default off)")
+    ap.add_argument("--replace-unconfirmed", action=argparse.BooleanOptionalAction, default=None,
+                    help="GroundParams.replace_unconfirmed on or off (default: the warner's, on since "
+                         "2026-12-24)")
     ap.add_argument("--sequences",
                     help="instead of the set: scene:head:seed[:max_frames], comma-separated (e.g. "
                          "bin:level:120,doorway:bobbing:120); a segment map not in --cache is computed "

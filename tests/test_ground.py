@@ -157,9 +157,9 @@ def test_an_unconfirmed_first_estimate_does_not_refuse_the_ground_for_ever(rng):
     """The first frame's plane is wrong (pitch 20.75 degrees, eye 2.85 m up: a doorway walk's first
     frame fitted the wall and the lintel) and every later frame shows the floor, noisily. The wrong
     estimate, never confirmed, is replaced by the first measurement that disagrees with it, and the
-    floor is followed from there (``replace_unconfirmed``; off by default, see docs/warning.md). Off,
+    floor is followed from there (``replace_unconfirmed``, on by default since 2026-12-24). Off,
     it refuses every later frame (the height lock) and holds for the whole walk."""
-    est = GroundEstimator(CAM, 10.0, GroundParams(replace_unconfirmed=True))
+    est = GroundEstimator(CAM, 10.0)
     assert est.update(noisy(floor_map(pose_camera(20.75, 0.0, 2.85)), rng), ROWS, 0.0).source == "measured"
     floor = pose_camera(0.5, 0.0, 1.6)
     got = [est.update(noisy(floor_map(floor), rng), ROWS, k / 10) for k in range(1, 20)]
@@ -168,6 +168,10 @@ def test_an_unconfirmed_first_estimate_does_not_refuse_the_ground_for_ever(rng):
     assert sum(g.source == "measured" for g in got) >= 15
     assert got[-1].pitch_deg == pytest.approx(0.5, abs=0.5)
     assert got[-1].height_m == pytest.approx(1.6, abs=0.03)
+    off = GroundEstimator(CAM, 10.0, GroundParams(replace_unconfirmed=False))
+    off.update(noisy(floor_map(pose_camera(20.75, 0.0, 2.85)), rng), ROWS, 0.0)
+    held = [off.update(noisy(floor_map(floor), rng), ROWS, k / 10) for k in range(1, 20)]
+    assert sum(g.source == "fallback" for g in held) >= 15 and held[-1].height_m > 2.5
 
 
 def test_a_sudden_change_of_pitch_is_taken_once_it_lasts():

@@ -101,9 +101,9 @@ class GroundParams:
                                       # floor beyond a stair's edge or a tread is a drop-off, not the ground
     settle_frames: int = 5            # ... once this many measurements have been taken (the first
                                       # one, with no history, may be 10-15 cm off with a level camera)
-    replace_unconfirmed: bool = False  # the walk's first estimate, until settled, is replaced by a
-                                       # measurement that disagrees with it instead of refusing it
-                                       # (off: measured in docs/warning.md, session 9)
+    replace_unconfirmed: bool = True   # the walk's first estimate, until settled, is replaced by a
+                                       # measurement that disagrees with it instead of refusing it (a
+                                       # first plane may fit a wall; on since 2026-12-24, docs/warning.md)
     height_band_m: float = 0.0        # > 0: also refit on the pixels whose disparity places them within
                                       # this height of the plane (plane_tol_px there), and take that near
                                       # floor's plane when the far pixels pull the height by more
