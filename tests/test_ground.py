@@ -157,9 +157,9 @@ def test_an_unconfirmed_first_estimate_does_not_refuse_the_ground_for_ever(rng):
     """The first frame's plane is wrong (pitch 20.75 degrees, eye 2.85 m up: a doorway walk's first
     frame fitted the wall and the lintel) and every later frame shows the floor, noisily. The wrong
     estimate, never confirmed, is replaced by the first measurement that disagrees with it, and the
-    floor is followed from there (``replace_unconfirmed``; off by default, see docs/warning.md). Off,
+    floor is followed from there (``replace_unconfirmed``, on by default since 2026-12-24). Off,
     it refuses every later frame (the height lock) and holds for the whole walk."""
-    est = GroundEstimator(CAM, 10.0, GroundParams(replace_unconfirmed=True))
+    est = GroundEstimator(CAM, 10.0)
     assert est.update(noisy(floor_map(pose_camera(20.75, 0.0, 2.85)), rng), ROWS, 0.0).source == "measured"
     floor = pose_camera(0.5, 0.0, 1.6)
     got = [est.update(noisy(floor_map(floor), rng), ROWS, k / 10) for k in range(1, 20)]
@@ -168,6 +168,10 @@ def test_an_unconfirmed_first_estimate_does_not_refuse_the_ground_for_ever(rng):
     assert sum(g.source == "measured" for g in got) >= 15
     assert got[-1].pitch_deg == pytest.approx(0.5, abs=0.5)
     assert got[-1].height_m == pytest.approx(1.6, abs=0.03)
+    off = GroundEstimator(CAM, 10.0, GroundParams(replace_unconfirmed=False))
+    off.update(noisy(floor_map(pose_camera(20.75, 0.0, 2.85)), rng), ROWS, 0.0)
+    held = [off.update(noisy(floor_map(floor), rng), ROWS, k / 10) for k in range(1, 20)]
+    assert sum(g.source == "fallback" for g in held) >= 15 and held[-1].height_m > 2.5
 
 
 def test_a_sudden_change_of_pitch_is_taken_once_it_lasts():
@@ -180,6 +184,33 @@ def test_a_sudden_change_of_pitch_is_taken_once_it_lasts():
     sources = [est.update(tilted, ROWS, 0.5 + k / 10).source for k in range(20)]
     assert sources[0] == "fallback" and sources[-1] == "measured"
     assert est.x[0] == pytest.approx(30.0, abs=0.2)
+
+
+def test_an_unmeasured_ground_returns_to_the_heads_posture(rng):
+    """A bobbing head (pitch 10 +- 4 degrees at 1.8 Hz) followed for 2 s, last measured at the top
+    of a bob; then no ground for 1.5 s. The fallback starts from the last estimate and returns to
+    the median of the last 3 s of measurements (``revert_s`` = 1 s): after 1.5 s it is within a
+    degree of the posture, 10 degrees. With ``revert_s=0`` (the estimate held) it stays at the
+    bob's top."""
+    def walk(params):
+        est = GroundEstimator(CAM, 10.0, params)
+        times = np.arange(0, 21) / 10
+        phase = math.pi / 2 - 2 * math.pi * 1.8 * times[-1]   # the last measured frame: a bob's top
+        for t in times:
+            pitch = 10 + 4 * math.sin(2 * math.pi * 1.8 * t + phase)
+            g = est.update(noisy(floor_map(pose_camera(pitch)), rng, outliers=0.0), ROWS, float(t))
+            assert g.source == "measured"
+        last = g.pitch_deg
+        empty = np.full((len(ROWS), CAM.width), np.nan, np.float32)
+        for k in range(1, 16):
+            g = est.update(empty, ROWS, float(times[-1] + k / 10))
+            assert g.source == "fallback"
+        return last, g.pitch_deg
+
+    last, held = walk(GroundParams(revert_s=0.0))
+    assert last > 12.5 and held == pytest.approx(last, abs=1e-9)
+    last, back = walk(GroundParams())
+    assert last > 12.5 and back == pytest.approx(10.0, abs=1.0)
 
 
 def test_a_bobbing_head_is_followed_not_smoothed_away(rng):

@@ -1,10 +1,11 @@
 """Obstacle tracks over frames and their time to impact.
 
 :class:`Tracker` associates regions over frames, confirms a track only when it is seen in most of the
-recent frames (agreement over frames), and estimates time to impact from a robust straight-line fit
-of distance against time over the last ``window_s`` seconds (Theil-Sen slope): TTI = distance /
-closing speed. A track that leaves through the bottom of the image (the walker is about to reach it)
-is predicted along its fitted line for up to ``coast_bottom_s``.
+recent frames (agreement over frames; a drop-off in nearly all of them), and estimates time to
+impact from a robust straight-line fit of distance against time over the last ``window_s`` seconds
+(Theil-Sen slope): TTI = distance / closing speed. A track that leaves through the bottom of the
+image (the walker is about to reach it) is predicted along its fitted line for up to
+``coast_bottom_s``.
 
 A detection joins a track only within the gate around its prediction (``gate_m`` plus ``gate_rel``
 of the distance) and, with ``speed_gate``, no farther from the track's last distance than
@@ -32,12 +33,17 @@ class TrackerParams:
     min_fit_span_s: float = 0.3
     confirm_s: float = 0.5        # agreement over frames: seen in ...
     confirm_fraction: float = 0.6  # ... this share of the frames of the last confirm_s (at least 3)
+    drop_confirm_fraction: float = 0.8  # a drop-off's share: a gap in the floor is part of the static
+                                        # scene, in every frame's map once in view; a glossy floor's
+                                        # mirror patches flicker (docs/warning.md, 2026-12-24)
     max_miss_s: float = 0.35      # an unseen track lives this long ...
     coast_bottom_s: float = 2.0   # ... or this long when it left through the bottom of the image
     min_closing_m_s: float = 0.15  # slower closing: no impact expected
     significance: float = 3.0      # ... and the closing speed must be this many standard errors
     min_scatter_m: float = 0.02    # floor of the distance scatter behind the standard error
     max_closing_m_s: float = 3.0   # faster: not a walking approach, the fit is not trusted
+    max_drop_closing_m_s: float = 2.0  # a drop-off is static: it closes at the walker's own speed, and
+                                       # faster than a brisk walk is a track jumping between patches
     gate_m: float = 0.5
     gate_rel: float = 0.25
     speed_gate: bool = False       # a detection is no farther from the track's last distance than
@@ -178,7 +184,7 @@ class Tracker:
                     continue
                 tr.distance_m = zp
                 closing = -tr.slope if tr.slope is not None else 0.0
-                tr.tti_s = zp / closing if closing >= p.min_closing_m_s else math.inf
+                tr.tti_s = zp / closing if self._approaching(tr, closing) else math.inf
             self._confirm(tr, t)
             alive.append(tr)
         self.tracks = self._merge(alive)
@@ -210,7 +216,7 @@ class Tracker:
             tr.coasting = False
             zp = self._predict(tr, t)
             tr.distance_m = max(min(zp, d.distance_m), 0.0)
-            tr.tti_s = tr.distance_m / -tr.slope if -tr.slope >= p.min_closing_m_s else math.inf
+            tr.tti_s = tr.distance_m / -tr.slope if self._approaching(tr, -tr.slope) else math.inf
             tr.history[-1] = tr.history[-1][:5] + (True,)
             return
         tr.history.append((t, d.distance_m, d.x_m, d.bearing_deg, d.in_path, d.touches_bottom))
@@ -237,11 +243,18 @@ class Tracker:
             if closing <= p.max_closing_m_s:
                 tr.slope, tr.intercept_t = slope, icpt
                 tr.distance_m = max(icpt + slope * t, 0.0)
-                if closing >= max(p.min_closing_m_s, p.significance * se):
+                if closing >= p.significance * se and self._approaching(tr, closing):
                     tr.tti_s = tr.distance_m / closing
+
+    def _approaching(self, tr: Track, closing: float) -> bool:
+        """Does a closing speed (m/s) mean an approach, with a time to impact? At least
+        ``min_closing_m_s``; for a drop-off at most ``max_drop_closing_m_s``."""
+        p = self.p
+        return closing >= p.min_closing_m_s and (tr.kind != "drop-off" or closing <= p.max_drop_closing_m_s)
 
     def _confirm(self, tr: Track, t: float):
         p = self.p
         n_win = max(3, int(round(p.confirm_s * self.fps)))
         recent = [s for s in tr.seen if s > t - n_win / self.fps + 1e-9]
-        tr.confirmed = tr.confirmed or len(recent) >= max(3, math.ceil(p.confirm_fraction * n_win))
+        share = p.drop_confirm_fraction if tr.kind == "drop-off" else p.confirm_fraction
+        tr.confirmed = tr.confirmed or len(recent) >= max(3, math.ceil(share * n_win))
