@@ -30,16 +30,16 @@ give the camera height ``H = B / |(a, b, c / f)|``, the pitch ``asin(n_z)`` and 
 measurement noise is the fit's standard error with a floor), and gates them: a measurement more
 than ``gate_sigma`` standard deviations from the prediction is refused (a lower floor beyond a stair,
 a wall). When the ground is not measured, or refused, the estimate is the last good one, marked
-``source="fallback"``, and from the second such frame on it returns to the median of the
-measurements of the last ``revert_window_s`` (time constant ``revert_s``): a head's pose varies
-about its posture, so the last good estimate (a bob's extreme, or a plane half on the floor beyond
-a stair's edge as that floor leaves the view) ages into the posture; before any measurement it is
-the prior (the camera the user gave, or the
-default glasses camera), ``source="prior"``. Once settled (after ``settle_frames`` measurements),
-a measured height more than ``max_height_step_m`` (0.1 m) from the estimate is refused outright:
-the wearer's eye height does not jump, so that plane is a stair's tread or the floor beyond a
-kerb (a drop-off), not the ground. Measurements refused for ``relock_s`` in a row that agree
-with each other (and keep the height) restart the filter (the glasses were pushed up or down).
+``source="fallback"``; from the second such frame on it returns to the median of the measurements
+of the last ``revert_window_s`` (time constant ``revert_s``): a head's pose varies about its
+posture, so the last good estimate (a bob's extreme, or a plane half on the floor beyond a stair's
+edge as that floor leaves the view) ages into the posture. Before any measurement the estimate is
+the prior (the camera the user gave, or the default glasses camera), ``source="prior"``. Once
+settled (after ``settle_frames`` measurements), a measured height more than ``max_height_step_m``
+(0.1 m) from the estimate is refused outright: the wearer's eye height does not jump, so that plane
+is a stair's tread or the floor beyond a kerb (a drop-off), not the ground. Measurements refused
+for ``relock_s`` in a row that agree with each other (and keep the height) restart the filter (the
+glasses were pushed up or down).
 """
 
 from __future__ import annotations
@@ -469,8 +469,9 @@ class GroundEstimator:
             # predict: the head may have moved; never so far that a lower floor passes the gate
             self.P = np.minimum(self.P + (self.q * dt) ** 2, self.p_cap)
             if p.revert_s > 0 and self.last_good_t < t_s - dt - 1e-9 and len(self.taken) >= p.settle_frames:
-                mean = np.median(np.array([e[1] for e in self.taken]), axis=0)
-                self.x = mean + (self.x - mean) * math.exp(-dt / p.revert_s)
+                # not measured last frame either: return towards the head's posture
+                posture = np.median(np.array([e[1] for e in self.taken]), axis=0)
+                self.x = posture + (self.x - posture) * math.exp(-dt / p.revert_s)
         predicted = None
         if self.last_good_t is not None or self.prior_given:
             predicted = tuple(self.x) + tuple(np.sqrt(self.P))
