@@ -148,6 +148,20 @@ def test_two_runs_fill_one_cache_without_sharing_a_file(tmp_path):
     assert os.listdir(tmp_path) == ["disp-x.npz"]       # no temporary file left
 
 
+def test_maps_are_the_same_computed_or_read_from_the_cache(tmp_path):
+    """The run that fills ``--cache`` and a later one that reads it score the same maps (the cache
+    keeps float16; the first run had used its float32 maps, so the two could warn differently)."""
+    from warner.evaluate import disparity_maps, load_sequence
+
+    seq = load_sequence("bin", 1, 10.0, 48, None, max_frames=2)
+    fresh, _ = disparity_maps(seq, "segment", str(tmp_path))
+    cached, _ = disparity_maps(seq, "segment", str(tmp_path))
+    uncached, _ = disparity_maps(seq, "segment", None)
+    assert np.isfinite(fresh).any()
+    np.testing.assert_array_equal(fresh, cached)
+    np.testing.assert_array_equal(fresh, uncached)
+
+
 def refused(argv, capsys, out, fragment):
     code, _, err = run(argv + ["--out", str(out)], capsys)
     assert code == 2

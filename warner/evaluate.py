@@ -201,9 +201,10 @@ def disparity_maps(seq: Sequence, matcher: str, cache: str | None = None, progre
         bar.update()
     bar.close()
     secs = (time.perf_counter() - t0) / max(1, len(seq.left))
-    if path:
-        _save_npz(path, disparity=out.astype(np.float16), seconds=secs)
-    return out, secs
+    out = out.astype(np.float16)   # as the cache keeps it: the run that fills the cache and every
+    if path:                       # later one see the same maps (they differed by float16's rounding)
+        _save_npz(path, disparity=out, seconds=secs)
+    return out.astype(np.float32), secs
 
 
 def tag(seq: Sequence, k: int, fd) -> None:
