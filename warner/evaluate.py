@@ -201,8 +201,10 @@ def disparity_maps(seq: Sequence, matcher: str, cache: str | None = None, progre
         bar.update()
     bar.close()
     secs = (time.perf_counter() - t0) / max(1, len(seq.left))
-    out = out.astype(np.float16)   # as the cache keeps it: the run that fills the cache and every
-    if path:                       # later one see the same maps (they differed by float16's rounding)
+    # rounded as the cache keeps them, so the run that fills the cache and every later run that
+    # reads it score the same maps
+    out = out.astype(np.float16)
+    if path:
         _save_npz(path, disparity=out, seconds=secs)
     return out.astype(np.float32), secs
 
