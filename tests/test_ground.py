@@ -332,3 +332,61 @@ def test_height_band_refit_takes_the_near_floor_not_a_compromise_with_the_lower_
         a = fit_ground(d, ROWS, CAM, GroundParams(), seed=k)
         b = fit_ground(d, ROWS, CAM, GroundParams(height_band_m=0.1), seed=k)
         assert (a.pitch_deg, a.roll_deg, a.height_m) == (b.pitch_deg, b.roll_deg, b.height_m)
+
+
+def test_the_floor_beyond_a_drop_off_ahead_can_be_left_out_of_the_plane():
+    """A camera 18 degrees down, 1.6 m up, its floor ending 2.5 m ahead and a floor 0.17 m lower
+    beyond (a stair's edge near the bottom of the view, hand-made, 0.3 px noise): the plane through
+    every pixel is a compromise of the two floors, more than a degree low. Told where the
+    drop-off's edge is (``max_forward_m``), the fit keeps the rows nearer than it and finds the
+    walker's floor, and the lower floor's pixels stay off it. On a floor that goes on beyond that
+    distance (a patch, not an edge) the far pixels join the near floor's plane in one refit: nearly
+    every floor pixel supports it, within 0.6 degrees of the truth (the whole floor's own fit: 0.3)."""
+    cam = pose_camera(18.0)
+    near = floor_map(cam)
+    lower = floor_map(dataclasses.replace(cam, height_m=1.6 + 0.17))
+    stair = np.where(cam.points(near, ROWS)[1] <= 2.5, near, lower)
+    predicted = (18.0, 0.0, 1.6, 1.0, 0.5, 0.03)
+    rng = np.random.default_rng(3)
+    for k in range(4):
+        d = stair + rng.normal(0, 0.3, stair.shape).astype(np.float32)
+        whole = fit_ground(d, ROWS, CAM, seed=k, predicted=predicted)
+        told = fit_ground(d, ROWS, CAM, seed=k, predicted=predicted, max_forward_m=2.5)
+        assert whole.ok and told.ok
+        assert 18.0 - whole.pitch_deg > 1.0
+        assert told.pitch_deg == pytest.approx(18.0, abs=0.8)
+        assert told.height_m == pytest.approx(1.6, abs=0.03)
+        plain = near + rng.normal(0, 0.3, near.shape).astype(np.float32)
+        a = fit_ground(plain, ROWS, CAM, seed=k, predicted=predicted)
+        b = fit_ground(plain, ROWS, CAM, seed=k, predicted=predicted, max_forward_m=2.5)
+        assert a.pitch_deg == pytest.approx(18.0, abs=0.3) and a.height_m == pytest.approx(1.6, abs=0.01)
+        assert b.pitch_deg == pytest.approx(18.0, abs=0.6) and b.height_m == pytest.approx(1.6, abs=0.015)
+        assert b.inliers >= 0.95 * a.inliers
+    # an edge at the bottom of the view leaves nothing to measure: the ground is not measured
+    f = fit_ground(stair, ROWS, CAM, predicted=predicted, max_forward_m=1.0)
+    assert not f.ok and "nearer than the drop-off at 1.00 m" in f.why
+
+
+def test_the_warning_chain_tells_the_ground_of_a_confirmed_drop_off_only_when_asked(monkeypatch):
+    """GroundParams.fit_before_drop_off (off by default): the chain passes the tracker's nearest
+    confirmed in-path drop-off to the ground estimate; by default it passes nothing."""
+    from warner import warning as ww
+    from warner.tracking import Track
+
+    seen = []
+    orig = GroundEstimator.update
+
+    def spy(self, d, rows, t_s, mcs=1, drop_off_m=None):
+        seen.append(drop_off_m)
+        return orig(self, d, rows, t_s, mcs, drop_off_m=drop_off_m)
+
+    monkeypatch.setattr(GroundEstimator, "update", spy)
+    m = floor_map(pose_camera(13.4))
+    for on in (False, True):
+        chain = ww.WarningChain(CAM, 10.0, DetectorParams(), ground=GroundParams(fit_before_drop_off=on))
+        tr = Track(1, "drop-off", history=[(0.0, 3.0, 0.0, 0.0, True, False)], seen=[0.0], confirmed=True)
+        tr.slope, tr.intercept_t = -1.2, 3.0
+        chain._tracker.tracks = [tr]
+        seen.clear()
+        chain.step(m, ROWS, 0.5)
+        assert seen == ([pytest.approx(3.0 - 1.2 * 0.5)] if on else [None])

@@ -492,3 +492,26 @@ def test_wav_taps_in_the_right_ear(tmp_path):
         assert w.getnchannels() == 2 and w.getframerate() == 16000
         pcm = np.frombuffer(w.readframes(w.getnframes()), "<i2").reshape(-1, 2)
     assert np.abs(pcm[:, 0]).max() == 0 and np.abs(pcm[:, 1]).max() > 10000
+
+
+def test_of_two_tracks_on_one_object_the_confirmed_approach_is_kept():
+    """A patch at 2.4 m seen in 3 of every 5 frames (never confirmed as a drop-off) and a stair's
+    edge seen from 3.6 m in every frame, closing at 1.2 m/s (confirmed, with a time to impact): when
+    the edge comes within the merge distance of the patch, the patch has been seen in more frames,
+    but the stair's track is the one kept, with its time to impact (it was the one dropped before
+    2026-12-24, session 11)."""
+    tr = Tracker(10.0)
+    stair_id = None
+    for k in range(17):
+        t = k / 10
+        dets = [det(2.4, kind="drop-off")] if k % 5 in (0, 2, 4) else []
+        if k >= 9:
+            dets.append(det(3.6 - 1.2 * (t - 0.9), kind="drop-off"))
+        states = tr.update(dets, t)
+        if k == 14:
+            (stair,) = [s for s in states if s.distance_m > 2.7]
+            assert stair.confirmed and math.isfinite(stair.tti_s)
+            stair_id = stair.id
+            assert len(states) == 2
+    (kept,) = states
+    assert kept.id == stair_id and kept.tti_s == pytest.approx((3.6 - 1.2 * 0.7) / 1.2, rel=0.1)

@@ -115,6 +115,10 @@ class GroundParams:
                                       # last estimate before the floor left the view (a stair's edge
                                       # under it) is the least trustworthy one; 0: held (before 2026-12-24)
     revert_window_s: float = 3.0
+    fit_before_drop_off: bool = False  # True: the warning chain fits the plane to the floor nearer
+                                       # than a confirmed in-path drop-off's edge (the tracker's
+                                       # prediction), and the pixels beyond on that plane join it.
+                                       # Measured 2026-12-24 (session 11), not adopted: docs/warning.md
     ransac_seed: int = 0              # frame k's RANSAC is seeded with ransac_seed + k (another value
                                       # is another draw: scripts/eval_ground_draws.py judges over several)
 
@@ -256,7 +260,8 @@ def _plane_ransac(A, d, tol, cam: Camera, p: GroundParams, rng, extra=None):
 
 
 def fit_ground(disparity: np.ndarray, rows, cam: Camera, params: GroundParams | None = None,
-               seed: int = 0, predicted: tuple | None = None, map_col_step: int = 1) -> GroundFit:
+               seed: int = 0, predicted: tuple | None = None, map_col_step: int = 1,
+               max_forward_m: float | None = None) -> GroundFit:
     """Measure the floor plane in one left-view disparity map (its rows ``rows``; NaN unknown).
 
     Only ``cam``'s focal length, baseline and image size are used; its pitch, roll and height are
@@ -264,7 +269,10 @@ def fit_ground(disparity: np.ndarray, rows, cam: Camera, params: GroundParams | 
     ``predicted`` (pitch deg, roll deg, height m, and their standard deviations) is where the
     ground is expected: the candidates are then the pixels near that plane (tracking), and the
     v-disparity search runs only when too few are there (acquisition). ``map_col_step``: the map
-    holds every map_col_step-th image column from column 0 (:func:`warner.obstacles.trusted`)."""
+    holds every map_col_step-th image column from column 0 (:func:`warner.obstacles.trusted`).
+    ``max_forward_m``: the candidates are the pixels of the rows where the floor is no farther ahead
+    than this (under the predicted pose, else ``cam``'s): the walker's own floor ends at a drop-off's
+    edge, and the lower floor beyond it must not tilt the plane."""
     p = params or GroundParams()
     rng = np.random.default_rng(seed)
     d_all = np.asarray(disparity, dtype=np.float32)
@@ -276,25 +284,51 @@ def fit_ground(disparity: np.ndarray, rows, cam: Camera, params: GroundParams | 
     d = d_all[:, idx]
     ok = np.isfinite(d) & (d > p.min_disparity_px)
     rr, cc = np.nonzero(ok)
-    n_cand = len(rr)
     grid = d.size
     need = max(20.0, p.min_support * grid)
-    if n_cand < need:
-        return GroundFit(False, f"too few pixels with a disparity ({n_cand} of {grid})", candidates=n_cand)
     dv = d[rr, cc].astype(np.float64)
     vv = rows[rr]
     uu = cols[cc].astype(np.float64)
     A = np.stack([uu - cam.cx, vv - cam.cy, np.ones_like(uu)], axis=1)
     tol = np.maximum(p.plane_tol_px, p.plane_tol_rel * dv)
+    n_cand = len(rr)
+    if max_forward_m is None:
+        coef = _plane(rr, dv, vv, uu, A, tol, rows, cam, p, rng, predicted, grid, need, "")
+    else:
+        # the rows where the floor is nearer than the edge: chosen by the row, not by each pixel's
+        # own disparity (which would keep the pixels whose noise brings them nearer, and tilt the
+        # plane); the lower floor is seen above the edge's row
+        seen = cam if predicted is None else dataclasses.replace(
+            cam, horizon_row=_horizon(predicted[0], cam), roll_deg=float(predicted[1]),
+            height_m=float(predicted[2]))
+        k = seen.floor_distance(vv, uu) <= max_forward_m
+        coef = _plane(rr[k], dv[k], vv[k], uu[k], A[k], tol[k], rows, cam, p, rng, predicted, grid, need,
+                      f" nearer than the drop-off at {max_forward_m:.2f} m")
+        if not isinstance(coef, GroundFit):
+            # the pixels beyond on that plane join it (a floor that goes on past a patch); a lower
+            # floor's do not
+            coef = _lsq_refits(coef, A, dv, tol, p.refit_widen[-1:])
+    if isinstance(coef, GroundFit):
+        return coef
+    return _finish(coef, A, dv, tol, rr, rows, cam, p, n_cand, grid, need)
+
+
+def _plane(rr, dv, vv, uu, A, tol, rows, cam: Camera, p: GroundParams, rng, predicted, grid: int,
+           need: float, which: str):
+    """The floor plane's coefficients among the candidate pixels (map rows ``rr``, disparities, image
+    rows and columns, design matrix, tolerances), or a failed :class:`GroundFit` (``which`` names
+    the candidates in its reason)."""
+    if len(rr) < need:
+        return GroundFit(False, f"too few pixels with a disparity{which} ({len(rr)} of {grid})",
+                         candidates=len(rr))
     coef = None
     if predicted is not None:
         coef = _tracked_plane(A, dv, tol, predicted, cam, p, rng, need)
     if coef is None:
         coef = _acquire(rr, dv, vv, uu, A, tol, rows, cam, p, rng, need)
         if isinstance(coef, GroundFit):
-            return dataclasses.replace(coef, candidates=n_cand)
-    coef = _refit(coef, A, dv, tol, cam, p, need)
-    return _finish(coef, A, dv, tol, rr, rows, cam, p, n_cand, grid, need)
+            return dataclasses.replace(coef, candidates=len(rr))
+    return _refit(coef, A, dv, tol, cam, p, need)
 
 
 def _lsq_refits(coef, A, dv, tol, widths, mask=None):
@@ -459,9 +493,11 @@ class GroundEstimator:
         self.settled = False        # settle_frames measurements in a row taken once
         self.taken: list = []       # (t, measurement) taken in the last revert_window_s
 
-    def update(self, disparity, rows, t_s: float, map_col_step: int = 1) -> GroundEstimate:
+    def update(self, disparity, rows, t_s: float, map_col_step: int = 1,
+               drop_off_m: float | None = None) -> GroundEstimate:
         """One frame's map at time ``t_s`` (every ``map_col_step``-th image column): the estimate the
-        detector is to use for it."""
+        detector is to use for it. ``drop_off_m``: the nearest drop-off's edge ahead, where it is
+        expected in this frame (the tracker's); only the floor nearer than it is measured."""
         p = self.p
         dt = 1.0 / self.fps if self.last_t is None else max(t_s - self.last_t, 1e-3)
         self.last_t = t_s
@@ -476,7 +512,7 @@ class GroundEstimator:
         if self.last_good_t is not None or self.prior_given:
             predicted = tuple(self.x) + tuple(np.sqrt(self.P))
         fit = fit_ground(disparity, rows, self.cam, p, seed=p.ransac_seed + self.frames, predicted=predicted,
-                         map_col_step=map_col_step)
+                         map_col_step=map_col_step, max_forward_m=drop_off_m)
         self.frames += 1
         reason = fit.why
         if fit.ok:

@@ -114,6 +114,11 @@ class TrackState:
                 "box": None if self.box is None else [int(v) for v in self.box]}
 
 
+def _standing(tr: Track) -> tuple:
+    """Which of two tracks on one object to keep (:meth:`Tracker._merge`): the larger."""
+    return (tr.confirmed, math.isfinite(tr.tti_s), len(tr.seen), -tr.id)
+
+
 def _theil_sen(t: np.ndarray, y: np.ndarray):
     i, j = np.triu_indices(len(t), 1)
     dt = t[j] - t[i]
@@ -190,8 +195,17 @@ class Tracker:
         self.tracks = self._merge(alive)
         return [tr.state() for tr in self.tracks]
 
+    def drop_off_ahead(self, t: float) -> float | None:
+        """Where the nearest confirmed in-path drop-off's edge is expected at time ``t`` (m, along
+        its fitted line), or None: the walker's own floor ends there."""
+        ahead = [self._predict(tr, t) for tr in self.tracks
+                 if tr.kind == "drop-off" and tr.confirmed and tr.in_path]
+        ahead = [z for z in ahead if math.isfinite(z)]
+        return max(min(ahead), 0.0) if ahead else None
+
     def _merge(self, tracks: list) -> list:
-        """Two tracks on one object (born from a split region): keep the one seen longer."""
+        """Two tracks on one object (born from a split region): keep the confirmed one, then the one
+        with an approach (a time to impact), then the one seen in more frames, then the older."""
         p = self.p
         drop = set()
         for i, a in enumerate(tracks):
@@ -202,7 +216,7 @@ class Tracker:
                 if not (math.isfinite(za) and math.isfinite(zb)):
                     continue
                 if abs(za - zb) <= 0.5 * (p.gate_m + p.gate_rel * min(za, zb)) and abs(a.x_m - b.x_m) <= 0.3:
-                    young = a if (len(a.seen), -a.id) < (len(b.seen), -b.id) else b
+                    young = a if _standing(a) < _standing(b) else b
                     drop.add(young.id)
         return [tr for tr in tracks if tr.id not in drop]
 

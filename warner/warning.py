@@ -215,7 +215,11 @@ class WarningChain:
         robust = self.detector.rule == "robust"
         d = trusted(disparity, rows, self.detector, left, right) if robust else disparity
         mcs = self.detector.col_step if robust else 1
-        g = self._ground.update(d, rows, t_s, mcs) if self.estimate_ground else None
+        g = None
+        if self.estimate_ground:
+            # the floor beyond a drop-off's edge ahead is not the walker's: measure the nearer floor
+            edge = self._tracker.drop_off_ahead(t_s) if self.ground.fit_before_drop_off else None
+            g = self._ground.update(d, rows, t_s, mcs, drop_off_m=edge)
         cam = self.camera if g is None else g.camera(self.camera)
         dets = detect(d, cam, rows, self.detector, left, right, prepared=robust)
         if tagger is not None:
