@@ -217,7 +217,7 @@ class WarningChain:
         mcs = self.detector.col_step if robust else 1
         g = None
         if self.estimate_ground:
-            # the floor beyond a drop-off's edge ahead is not the walker's: measure the nearer floor
+            # with fit_before_drop_off: the floor beyond a drop-off's edge ahead is not the walker's
             edge = self._tracker.drop_off_ahead(t_s) if self.ground.fit_before_drop_off else None
             g = self._ground.update(d, rows, t_s, mcs, drop_off_m=edge)
         cam = self.camera if g is None else g.camera(self.camera)
