@@ -40,19 +40,25 @@ TRUTH = [(sc, hd, s, None) for s in (120, 160) for hd in ("level", "pitched", "b
 
 
 def run(matcher: str, offset: int, cache: str, height_band_m: float = 0.0, sequences=None,
-        speed_gate: bool = False, replace_unconfirmed: bool | None = None) -> list:
+        speed_gate: bool = False, replace_unconfirmed: bool | None = None, fit_before_drop_off: bool = False,
+        drop_confirm_fraction: float | None = None, fps: float = 10.0) -> list:
     """One draw: every sequence of the set through the chain, the RANSAC seeds offset by ``offset``
     (``GroundParams.ransac_seed``); ``height_band_m``: ``GroundParams.height_band_m``;
-    ``replace_unconfirmed``: ``GroundParams.replace_unconfirmed`` (None: the warner's default)."""
+    ``replace_unconfirmed``: ``GroundParams.replace_unconfirmed`` (None: the warner's default);
+    ``fit_before_drop_off``: ``GroundParams.fit_before_drop_off``; ``drop_confirm_fraction``:
+    ``TrackerParams.drop_confirm_fraction`` (None: the default); ``fps``: the walks' frame rate."""
     chosen = {} if replace_unconfirmed is None else {"replace_unconfirmed": replace_unconfirmed}
-    params = GroundParams(ransac_seed=offset, height_band_m=height_band_m, **chosen)
+    params = GroundParams(ransac_seed=offset, height_band_m=height_band_m,
+                          fit_before_drop_off=fit_before_drop_off, **chosen)
+    tracker = TrackerParams(speed_gate=speed_gate, **({} if drop_confirm_fraction is None else
+                                                      {"drop_confirm_fraction": drop_confirm_fraction}))
     out = []
     for sc, hd, s, mf in sequences or (SEGMENT if matcher == "segment" else TRUTH):
-        seq = load_sequence(sc, s, 10.0, 4, cache, None, mf, EVAL_DURATIONS.get((sc, 10.0)), head=hd,
+        seq = load_sequence(sc, s, fps, 4, cache, None, mf, EVAL_DURATIONS.get((sc, fps)), head=hd,
                             images=matcher != "truth")
         maps, _ = disparity_maps(seq, matcher, cache)
         r = score(seq, run_chain(seq, maps, DetectorParams(rule="robust"), ground_params=params,
-                                 tracker=TrackerParams(speed_gate=speed_gate)))
+                                 tracker=tracker))
         r.update(matcher=matcher, head=hd, seed=s, draw=offset)
         out.append(r)
     return out
@@ -112,6 +118,11 @@ def main(argv=None) -> int:
     ap.add_argument("--replace-unconfirmed", action=argparse.BooleanOptionalAction, default=None,
                     help="GroundParams.replace_unconfirmed on or off (default: the warner's, on since "
                          "2026-12-24)")
+    ap.add_argument("--fit-before-drop-off", action="store_true",
+                    help="GroundParams.fit_before_drop_off (default off; measured 2026-12-24, session 11)")
+    ap.add_argument("--drop-confirm-fraction", type=float, default=None,
+                    help="TrackerParams.drop_confirm_fraction (default: the tracker's, 0.8)")
+    ap.add_argument("--fps", type=float, default=10.0, help="the walks' frame rate (default 10)")
     ap.add_argument("--sequences",
                     help="instead of the set: scene:head:seed[:max_frames], comma-separated (e.g. "
                          "bin:level:120,doorway:bobbing:120); a segment map not in --cache is computed "
@@ -128,7 +139,8 @@ def main(argv=None) -> int:
             seqs.append((f[0], f[1], int(f[2]), int(f[3]) if len(f) > 3 else None))
     rows = []
     for off in (int(x) for x in a.draws.split(",")):
-        rows += run(a.matcher, off, a.cache, a.height_band_m, seqs, a.speed_gate, a.replace_unconfirmed)
+        rows += run(a.matcher, off, a.cache, a.height_band_m, seqs, a.speed_gate, a.replace_unconfirmed,
+                    a.fit_before_drop_off, a.drop_confirm_fraction, a.fps)
     print(report(rows))
     if a.json:
         with open(a.json, "w") as f:
