@@ -128,6 +128,8 @@ def main(argv=None) -> int:
                          "bin:level:120,doorway:bobbing:120); a segment map not in --cache is computed "
                          "and written there (minutes per sequence)")
     a = ap.parse_args(argv)
+    if not a.fps > 0:
+        ap.error(f"--fps must be positive, not {a.fps:g}")
     seqs = None
     if a.sequences:
         seqs = []
