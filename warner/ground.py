@@ -497,7 +497,8 @@ class GroundEstimator:
                drop_off_m: float | None = None) -> GroundEstimate:
         """One frame's map at time ``t_s`` (every ``map_col_step``-th image column): the estimate the
         detector is to use for it. ``drop_off_m``: the nearest drop-off's edge ahead, where it is
-        expected in this frame (the tracker's); only the floor nearer than it is measured."""
+        expected in this frame (the tracker's): the plane is fitted to the floor nearer than it, and
+        the pixels beyond join it only where they lie on it (:func:`fit_ground`'s ``max_forward_m``)."""
         p = self.p
         dt = 1.0 / self.fps if self.last_t is None else max(t_s - self.last_t, 1e-3)
         self.last_t = t_s
